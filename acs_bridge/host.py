@@ -1,0 +1,215 @@
+"""The host loop: serves any :class:`~acs_bridge.engine.Engine` over Zenoh.
+
+Zenoh callbacks only put what arrives on one queue; a single thread takes it off, validates,
+and steps the engine, so nothing blocks or calls Zenoh inside a callback and the world is
+only ever touched by one thread.
+
+Lockstep (default): publish frame t; wait until every UAV has a valid command for tick t, then
+step. If some but not all UAVs have answered within ``command_timeout_s``, or once any agent
+has ever commanded and nobody answers within it, the missing UAVs hold their last applied
+command and a ``command_timeout`` event is reported in the next frame. A server that has never
+received a command waits (like a synchronous simulator waiting for its client).
+
+Real-time: step every ``1 / rate_hz`` seconds with the latest command of each UAV; commands up
+to ``stale_ticks`` old are still accepted.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from acs_bridge import keys
+from acs_bridge.engine import Engine
+from acs_bridge.messages import (
+    Frame,
+    command_from_bytes,
+    error_message,
+    info_to_message,
+    reset_seed_from_bytes,
+)
+from acs_bridge.schema import ProtocolError
+from acs_bridge.stepper import Stepper
+
+log = logging.getLogger("acs.host")
+
+POLL_S = 0.05
+"""Longest wait on the queue, so a stop request is noticed quickly."""
+
+
+@dataclass(frozen=True)
+class HostConfig:
+    """How the host loop serves its engine."""
+
+    sim: str = "default"
+    """Simulation id: the ``<sim>`` in ``acs/<sim>/...``."""
+    mode: str = "lockstep"
+    """``lockstep`` or ``realtime``."""
+    command_timeout_s: float = 5.0
+    """Lockstep: wait this long for missing commands before holding them."""
+    rate_hz: float = 10.0
+    """Real-time: ticks per wall-clock second."""
+    stale_ticks: int = 2
+    """Real-time: how many ticks late a command may be and still apply."""
+    seed: int | None = 0
+    """Seed of the reset done at start-up."""
+    max_ticks: int | None = None
+    """Stop after this many steps (None: run until stopped)."""
+
+    def __post_init__(self) -> None:
+        keys.check_id(self.sim)
+        if self.mode not in ("lockstep", "realtime"):
+            raise ValueError(f"mode must be 'lockstep' or 'realtime', not {self.mode!r}")
+        if not self.command_timeout_s > 0:
+            raise ValueError("command_timeout_s must be positive")
+        if not self.rate_hz > 0:
+            raise ValueError("rate_hz must be positive")
+        if self.stale_ticks < 0:
+            raise ValueError("stale_ticks must be at least 0")
+
+
+class Host:
+    """Serves one engine on one Zenoh session under ``acs/<sim>/``."""
+
+    def __init__(self, engine: Engine, session: zenoh.Session, config: HostConfig) -> None:
+        self.engine = engine
+        self.config = config
+        self.stepper = Stepper(engine, config.sim)
+        self.refused = 0
+        self.timeouts = 0
+        sim = config.sim
+        self._queue: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
+        self._info = info_to_message(engine.info, sim, config.mode, config.command_timeout_s)
+        self._session = session
+        self._frames = session.declare_publisher(
+            keys.frame(sim), congestion_control=zenoh.CongestionControl.BLOCK)
+        self._monitor = session.declare_publisher(
+            keys.monitor(sim), congestion_control=zenoh.CongestionControl.DROP)
+        self._errors = session.declare_publisher(
+            keys.error(sim), congestion_control=zenoh.CongestionControl.BLOCK)
+        put = self._queue.put
+        self._declared = [
+            session.declare_queryable(keys.info(sim), lambda q: put(("info", q))),
+            session.declare_queryable(keys.reset(sim), lambda q: put(("reset", q))),
+            session.declare_queryable(keys.latest(sim), lambda q: put(("latest", q))),
+            session.declare_subscriber(
+                keys.all_commands(sim),
+                lambda s: put(("command", (str(s.key_expr), s.payload.to_bytes())))),
+        ]
+        self._latest_bytes = b""
+        self._commanded = False
+        self._deadline = 0.0
+
+    # -- serving ---------------------------------------------------------------------------
+
+    def serve(self, stop: threading.Event | None = None) -> None:
+        """Reset, then serve until ``stop`` is set or ``max_ticks`` steps were taken."""
+        stop = stop or threading.Event()
+        cfg = self.config
+        self._publish(self.stepper.reset(cfg.seed))
+        period = 1.0 / cfg.rate_hz
+        next_tick = time.monotonic() + period
+        while not stop.is_set():
+            if cfg.max_ticks is not None and self.stepper.tick >= cfg.max_ticks:
+                return
+            if cfg.mode == "realtime":
+                wait = next_tick - time.monotonic()
+            else:
+                wait = self._deadline - time.monotonic() if self._waiting_on_time() else POLL_S
+            try:
+                self._handle(*self._queue.get(timeout=min(POLL_S, max(0.0, wait))))
+            except queue.Empty:
+                pass
+            now = time.monotonic()
+            if cfg.mode == "realtime":
+                if now >= next_tick:
+                    next_tick = max(next_tick + period, now - period)
+                    self._step()
+            elif self.stepper.book.complete():
+                self._step()
+            elif self._waiting_on_time() and now >= self._deadline:
+                missing = self.stepper.book.missing()
+                self.timeouts += 1
+                self.stepper.report({"world": -1, "kind": "command_timeout", "uavs": missing,
+                                     "tick": self.stepper.tick})
+                log.warning("tick %d: no command from %s within %.2fs; holding their last "
+                            "command", self.stepper.tick, missing, cfg.command_timeout_s)
+                self._step()
+
+    def _waiting_on_time(self) -> bool:
+        """Lockstep: whether the command timeout is running for this tick."""
+        return self._commanded or self.stepper.book.any_staged()
+
+    def _step(self) -> None:
+        self._publish(self.stepper.step_staged())
+
+    def _publish(self, frame: Frame) -> None:
+        payload = frame.to_bytes()
+        self._latest_bytes = payload
+        self._frames.put(payload)
+        if self._monitor.matching_status.matching:
+            self._monitor.put(payload)
+        self._deadline = time.monotonic() + self.config.command_timeout_s
+
+    # -- incoming --------------------------------------------------------------------------
+
+    def _handle(self, kind: str, item: Any) -> None:
+        if kind == "command":
+            self._on_command(*item)
+            return
+        query: zenoh.Query = item
+        try:
+            if kind == "info":
+                query.reply(query.key_expr, self._info)
+            elif kind == "latest":
+                query.reply(query.key_expr, self._latest_bytes)
+            else:
+                self._on_reset(query)
+        finally:
+            query.drop()
+
+    def _on_reset(self, query: zenoh.Query) -> None:
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        try:
+            seed = reset_seed_from_bytes(payload) if payload else None
+        except ProtocolError as exc:
+            self._refuse(exc, agent=None, tick=None)
+            query.reply_err(error_message(self.config.sim, exc.code, exc.reason, None, None))
+            return
+        frame = self.stepper.reset(seed)
+        self._publish(frame)
+        query.reply(query.key_expr, self._latest_bytes)
+
+    def _on_command(self, key: str, payload: bytes) -> None:
+        agent = key.rsplit("/", 1)[-1]
+        tick = self.stepper.tick
+        try:
+            command = command_from_bytes(payload, self.engine.info.n_worlds)
+            agent = command.agent
+            stale = self.config.stale_ticks if self.config.mode == "realtime" else 0
+            unit = self.stepper.book.validate(command, tick, stale)
+        except ProtocolError as exc:
+            self._refuse(exc, agent=agent, tick=tick)
+            return
+        self.stepper.book.stage(command, unit)
+        self._commanded = True
+
+    def _refuse(self, exc: ProtocolError, agent: str | None, tick: int | None) -> None:
+        """Report a refused message on the error key and in the next frame's events."""
+        self.refused += 1
+        log.warning("refused message from %s: %s", agent or "?", exc)
+        self._errors.put(error_message(self.config.sim, exc.code, exc.reason, agent, tick))
+        self.stepper.report({"world": -1, "kind": "refused_command", "agent": agent,
+                             "code": exc.code, "reason": exc.reason, "tick": tick})
+
+    def close(self) -> None:
+        """Undeclare everything this host declared (the session stays open)."""
+        for entity in (*self._declared, self._frames, self._monitor, self._errors):
+            entity.undeclare()
+        self.engine.close()

@@ -1,0 +1,68 @@
+"""Zenoh key expressions of the protocol, all under ``acs/<sim>/``.
+
+| key                         | who                 | what                                        |
+|-----------------------------|---------------------|---------------------------------------------|
+| ``acs/<sim>/info``          | server queryable    | the ``info`` message                        |
+| ``acs/<sim>/reset``         | server queryable    | ``reset`` request in, frame 0 (or error) out |
+| ``acs/<sim>/latest``        | server queryable    | the latest frame                            |
+| ``acs/<sim>/frame``         | server publishes    | every frame, congestion control BLOCK       |
+| ``acs/<sim>/monitor``       | server publishes    | the same frames, DROP (for viewers)         |
+| ``acs/<sim>/cmd/<agent>``   | agents publish      | ``command`` messages, BLOCK                 |
+| ``acs/<sim>/error``         | server publishes    | ``error`` messages for refused input        |
+"""
+
+from __future__ import annotations
+
+import re
+
+PREFIX = "acs"
+"""First chunk of every key."""
+
+_SIM_ID = re.compile(r"^[A-Za-z0-9_\-]+$")
+
+
+def check_id(name: str, what: str = "simulation id") -> str:
+    """Return ``name`` if it is a valid single key chunk (letters, digits, ``_``, ``-``)."""
+    if not _SIM_ID.match(name):
+        raise ValueError(f"{what} {name!r} may only hold letters, digits, '_' and '-'")
+    return name
+
+
+def info(sim: str) -> str:
+    """Key of the ``info`` queryable."""
+    return f"{PREFIX}/{sim}/info"
+
+
+def reset(sim: str) -> str:
+    """Key of the ``reset`` queryable."""
+    return f"{PREFIX}/{sim}/reset"
+
+
+def latest(sim: str) -> str:
+    """Key of the latest-frame queryable."""
+    return f"{PREFIX}/{sim}/latest"
+
+
+def frame(sim: str) -> str:
+    """Key frames are published on (lossless)."""
+    return f"{PREFIX}/{sim}/frame"
+
+
+def monitor(sim: str) -> str:
+    """Key frames are also published on for viewers that may drop (lossy)."""
+    return f"{PREFIX}/{sim}/monitor"
+
+
+def command(sim: str, agent: str) -> str:
+    """Key agent ``agent`` publishes its commands on."""
+    return f"{PREFIX}/{sim}/cmd/{agent}"
+
+
+def all_commands(sim: str) -> str:
+    """Key expression matching every agent's commands."""
+    return f"{PREFIX}/{sim}/cmd/*"
+
+
+def error(sim: str) -> str:
+    """Key refusals are published on."""
+    return f"{PREFIX}/{sim}/error"

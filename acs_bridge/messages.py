@@ -1,0 +1,210 @@
+"""Typed views of the protocol's messages and their conversion to and from wire bytes.
+
+``schema`` does the bytes; this module says which fields each message holds. Frames are
+decoded lazily into numpy arrays (read-only views of the payload).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from acs_bridge.engine import EngineInfo, ObservationField, StepResult
+from acs_bridge.schema import ProtocolError, array_field, decode, encode, field
+
+COMMAND_SOURCES = {"command": 0, "held": 1, "reset": 2}
+"""Codes of ``applied.source``: how each UAV's applied command came about."""
+
+
+def info_to_message(info: EngineInfo, sim: str, mode: str, command_timeout_s: float) -> bytes:
+    """Encode an :class:`EngineInfo` as the ``info`` message of simulation ``sim``."""
+    return encode("info", {
+        "sim": sim,
+        "engine": info.engine,
+        "scenario": info.scenario,
+        "mode": mode,
+        "command_timeout_s": command_timeout_s,
+        "agents": list(info.agents),
+        "n_worlds": info.n_worlds,
+        "n_radars": info.n_radars,
+        "n_targets": info.n_targets,
+        "dt": info.dt,
+        "max_steps": info.max_steps,
+        "origin": {"lat": info.origin[0], "lon": info.origin[1], "alt": info.origin[2]},
+        "observation": {
+            "size": info.obs_size,
+            "fields": [{"name": f.name, "size": f.size, "unit": f.unit,
+                        "description": f.description} for f in info.observation],
+        },
+        "action": {
+            "velocity": {"unit": "m/s", "min": info.v_min, "max": info.v_max},
+            "direction": {"frame": "ENU", "size": 3,
+                          "note": "horizontal part is used; normalised by the server"},
+        },
+        "details": info.details,
+    })
+
+
+@dataclass(frozen=True)
+class RemoteInfo:
+    """The ``info`` message as a client sees it: the engine info plus serving parameters."""
+
+    sim: str
+    """Simulation id (the ``<sim>`` of the key space)."""
+    mode: str
+    """``lockstep`` or ``realtime``."""
+    command_timeout_s: float
+    """Lockstep: how long the server waits for missing commands before holding them."""
+    engine: EngineInfo
+    """What the engine said about itself."""
+
+
+def info_from_message(payload: bytes) -> RemoteInfo:
+    """Decode an ``info`` message."""
+    m = decode(payload, "info")
+    origin = field(m, "origin", dict)
+    obs = field(m, "observation", dict)
+    action = field(m, "action", dict)
+    engine = EngineInfo(
+        engine=field(m, "engine", str),
+        scenario=field(m, "scenario", str),
+        agents=tuple(field(m, "agents", list)),
+        n_worlds=field(m, "n_worlds", int),
+        n_radars=field(m, "n_radars", int),
+        n_targets=field(m, "n_targets", int),
+        dt=float(field(m, "dt", (int, float))),
+        max_steps=field(m, "max_steps", int),
+        origin=(float(origin["lat"]), float(origin["lon"]), float(origin["alt"])),
+        observation=tuple(ObservationField(**f) for f in obs["fields"]),
+        v_min=float(action["velocity"]["min"]),
+        v_max=float(action["velocity"]["max"]),
+        details=field(m, "details", dict),
+    )
+    return RemoteInfo(sim=field(m, "sim", str), mode=field(m, "mode", str),
+                      command_timeout_s=float(field(m, "command_timeout_s", (int, float))),
+                      engine=engine)
+
+
+@dataclass
+class Frame:
+    """One tick of all K worlds: the engine's state plus the commands that produced it."""
+
+    sim: str
+    """Simulation id."""
+    tick: int
+    """Server tick; 0 right after a reset, +1 per step."""
+    time_s: float
+    """Simulated seconds since the reset (tick x dt)."""
+    state: StepResult
+    """Observations, rewards, flags, entity truth and events."""
+    applied_velocity: np.ndarray | None
+    """(K, N) speeds applied to reach this frame, m/s; ``None`` for a reset frame."""
+    applied_direction: np.ndarray | None
+    """(K, N, 3) unit ENU directions applied; ``None`` for a reset frame."""
+    applied_source: np.ndarray | None
+    """(K, N) uint8 codes from :data:`COMMAND_SOURCES`; ``None`` for a reset frame."""
+
+    def to_bytes(self) -> bytes:
+        """Encode as a ``frame`` message."""
+        s = self.state
+        applied = None
+        if self.applied_velocity is not None:
+            applied = {"velocity": self.applied_velocity, "direction": self.applied_direction,
+                       "source": self.applied_source}
+        return encode("frame", {
+            "sim": self.sim, "tick": self.tick, "time_s": self.time_s,
+            "obs": s.obs, "reward": s.reward, "terminated": s.terminated,
+            "truncated": s.truncated, "episode": s.episode, "episode_step": s.episode_step,
+            "reset": s.reset, "uav": s.uav, "radar": s.radar, "target": s.target,
+            "events": s.events, "applied": applied,
+        })
+
+
+def frame_from_bytes(payload: bytes) -> Frame:
+    """Decode a ``frame`` message; raises :class:`ProtocolError` if it is incomplete."""
+    m = decode(payload, "frame")
+    applied = m.get("applied")
+    if applied is not None and not isinstance(applied, dict):
+        raise ProtocolError("malformed", "frame field 'applied' must be a map or nil")
+    state = StepResult(
+        obs=field(m, "obs", np.ndarray), reward=field(m, "reward", np.ndarray),
+        terminated=field(m, "terminated", np.ndarray), truncated=field(m, "truncated", np.ndarray),
+        episode=field(m, "episode", np.ndarray), episode_step=field(m, "episode_step", np.ndarray),
+        reset=field(m, "reset", np.ndarray), uav=field(m, "uav", dict),
+        radar=field(m, "radar", dict), target=field(m, "target", dict),
+        events=field(m, "events", list))
+    return Frame(
+        sim=field(m, "sim", str), tick=field(m, "tick", int),
+        time_s=float(field(m, "time_s", (int, float))), state=state,
+        applied_velocity=None if applied is None else applied["velocity"],
+        applied_direction=None if applied is None else applied["direction"],
+        applied_source=None if applied is None else applied["source"])
+
+
+@dataclass(frozen=True)
+class Command:
+    """The external control interface: a speed and a direction per commanded UAV."""
+
+    agent: str
+    """Name of the sending agent process (used in error reports)."""
+    tick: int
+    """The frame tick this command answers."""
+    uavs: tuple[str, ...]
+    """UAV ids commanded, M of them; columns of the arrays below."""
+    velocity: np.ndarray
+    """(K, M) speed in m/s, within the info's [min, max]."""
+    direction: np.ndarray
+    """(K, M, 3) direction in the local ENU frame; only its horizontal part counts."""
+
+    def to_bytes(self, sim: str) -> bytes:
+        """Encode as a ``command`` message for simulation ``sim``."""
+        return encode("command", {
+            "sim": sim, "agent": self.agent, "tick": self.tick, "uavs": list(self.uavs),
+            "velocity": np.asarray(self.velocity, dtype=np.float32),
+            "direction": np.asarray(self.direction, dtype=np.float32)})
+
+
+def command_from_bytes(payload: bytes, n_worlds: int) -> Command:
+    """Decode a ``command`` message and check its structure (not yet its values)."""
+    m = decode(payload, "command")
+    uavs = field(m, "uavs", list)
+    if not uavs or not all(isinstance(u, str) for u in uavs):
+        raise ProtocolError("malformed", "field 'uavs' must be a non-empty list of UAV ids")
+    if len(set(uavs)) != len(uavs):
+        raise ProtocolError("malformed", "field 'uavs' names a UAV twice")
+    shape = (n_worlds, len(uavs))
+    return Command(
+        agent=field(m, "agent", str), tick=field(m, "tick", int), uavs=tuple(uavs),
+        velocity=array_field(m, "velocity", shape),
+        direction=array_field(m, "direction", (*shape, 3)))
+
+
+def error_message(sim: str, code: str, reason: str, agent: str | None,
+                  tick: int | None) -> bytes:
+    """Encode an ``error`` message reporting a refused request."""
+    return encode("error", {"sim": sim, "code": code, "reason": reason, "agent": agent,
+                            "tick": tick})
+
+
+def error_from_bytes(payload: bytes) -> dict[str, Any]:
+    """Decode an ``error`` message into a plain dict."""
+    m = decode(payload, "error")
+    field(m, "code", str)
+    field(m, "reason", str)
+    return m
+
+
+def reset_request(seed: int | None) -> bytes:
+    """Encode a ``reset`` request; ``seed`` None asks for fresh entropy."""
+    return encode("reset", {"seed": seed})
+
+
+def reset_seed_from_bytes(payload: bytes) -> int | None:
+    """Decode a ``reset`` request and return its seed."""
+    m = decode(payload, "reset")
+    seed = m.get("seed")
+    if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
+        raise ProtocolError("bad_value", f"reset seed must be a non-negative integer, got {seed!r}")
+    return seed

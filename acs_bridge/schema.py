@@ -1,0 +1,139 @@
+"""The wire schema: msgpack encoding, typed array blobs and the shape of every message.
+
+This is the only module that imports msgpack. Every message is a msgpack map that carries
+``protocol`` (the version below) and ``kind``. Arrays travel as typed blobs, maps with exactly
+the keys ``dtype`` (one of :data:`DTYPES`), ``shape`` (list of ints) and ``data`` (raw
+little-endian bytes, C order). ``docs/protocol.md`` is the full specification.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import msgpack
+import numpy as np
+
+PROTOCOL_VERSION = 1
+"""Version of the wire protocol; a message with another version is refused."""
+
+DTYPES: dict[str, np.dtype] = {
+    "float32": np.dtype("<f4"),
+    "float64": np.dtype("<f8"),
+    "int32": np.dtype("<i4"),
+    "int64": np.dtype("<i8"),
+    "uint8": np.dtype("|u1"),
+    "bool": np.dtype("|b1"),
+}
+"""Array dtypes allowed on the wire, by their wire name."""
+
+_DTYPE_NAMES = {dtype: name for name, dtype in DTYPES.items()}
+_BLOB_KEYS = frozenset(("dtype", "shape", "data"))
+
+KINDS = ("info", "reset", "frame", "command", "error")
+"""Every message kind the protocol defines."""
+
+
+class ProtocolError(ValueError):
+    """A message that breaks the protocol; ``code`` is a stable machine-readable reason."""
+
+    def __init__(self, code: str, reason: str) -> None:
+        super().__init__(f"{code}: {reason}")
+        self.code = code
+        self.reason = reason
+
+
+def _to_wire(value: Any) -> Any:
+    """Msgpack ``default`` hook: numpy arrays become typed blobs, numpy scalars plain values."""
+    if isinstance(value, np.ndarray):
+        name = _DTYPE_NAMES.get(value.dtype.newbyteorder("<") if value.dtype.byteorder == ">"
+                                else value.dtype)
+        if name is None:
+            raise TypeError(f"dtype {value.dtype} cannot travel on the wire; use one of {list(DTYPES)}")
+        data = np.ascontiguousarray(value, dtype=DTYPES[name])
+        return {"dtype": name, "shape": list(data.shape), "data": data.tobytes()}
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} cannot be encoded")
+
+
+def _from_wire(obj: dict) -> Any:
+    """Msgpack ``object_hook``: typed blobs become read-only numpy arrays."""
+    if len(obj) != 3 or obj.keys() != _BLOB_KEYS:
+        return obj
+    dtype = DTYPES.get(obj["dtype"])
+    if dtype is None:
+        raise ProtocolError("bad_dtype", f"array dtype {obj['dtype']!r} is not one of {list(DTYPES)}")
+    shape = obj["shape"]
+    if not isinstance(shape, list) or not all(isinstance(d, int) and d >= 0 for d in shape):
+        raise ProtocolError("malformed", f"array shape {shape!r} is not a list of sizes")
+    data = obj["data"]
+    if not isinstance(data, bytes | bytearray):
+        raise ProtocolError("malformed", "array data is not a binary blob")
+    expected = math.prod(shape) * dtype.itemsize
+    if len(data) != expected:
+        raise ProtocolError(
+            "malformed", f"array of shape {shape} and dtype {obj['dtype']} needs {expected} bytes, "
+            f"got {len(data)}")
+    return np.frombuffer(data, dtype=dtype).reshape(shape)
+
+
+def encode(kind: str, body: Mapping[str, Any]) -> bytes:
+    """Encode one message of ``kind`` with the fields in ``body``; adds version and kind."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown message kind {kind!r}")
+    message = {"protocol": PROTOCOL_VERSION, "kind": kind, **body}
+    return msgpack.packb(message, default=_to_wire, use_bin_type=True)
+
+
+def decode(payload: bytes, expected_kind: str | None = None) -> dict[str, Any]:
+    """Decode and check one message; raises :class:`ProtocolError` naming what is wrong."""
+    try:
+        message = msgpack.unpackb(payload, object_hook=_from_wire, raw=False,
+                                  strict_map_key=True)
+    except ProtocolError:
+        raise
+    except Exception as exc:  # msgpack raises several unrelated types on garbage
+        raise ProtocolError("malformed", f"payload is not valid msgpack ({exc})") from None
+    if not isinstance(message, dict):
+        raise ProtocolError("malformed", "a message must be a msgpack map")
+    version = message.get("protocol")
+    if version != PROTOCOL_VERSION:
+        raise ProtocolError("version",
+                            f"protocol version {version!r} is not supported (this side speaks "
+                            f"{PROTOCOL_VERSION})")
+    kind = message.get("kind")
+    if kind not in KINDS:
+        raise ProtocolError("bad_kind", f"unknown message kind {kind!r}")
+    if expected_kind is not None and kind != expected_kind:
+        raise ProtocolError("bad_kind", f"expected a {expected_kind!r} message, got {kind!r}")
+    return message
+
+
+def field(message: Mapping[str, Any], name: str, types: type | tuple[type, ...]) -> Any:
+    """Return ``message[name]`` if present and of ``types``, else raise ``ProtocolError``."""
+    if name not in message:
+        raise ProtocolError("malformed", f"{message.get('kind', 'message')} lacks field {name!r}")
+    value = message[name]
+    if isinstance(value, bool) and bool not in (types if isinstance(types, tuple) else (types,)):
+        raise ProtocolError("malformed", f"field {name!r} must not be a boolean")
+    if not isinstance(value, types):
+        expected = types.__name__ if isinstance(types, type) else "/".join(t.__name__ for t in types)
+        raise ProtocolError("malformed",
+                            f"field {name!r} must be {expected}, got {type(value).__name__}")
+    return value
+
+
+def array_field(message: Mapping[str, Any], name: str, shape: tuple[int, ...],
+                kinds: str = "f") -> np.ndarray:
+    """Return the array ``message[name]``, checked for ``shape`` and dtype kind (``f``, ``b``...)."""
+    value = field(message, name, np.ndarray)
+    if value.dtype.kind not in kinds:
+        raise ProtocolError("bad_dtype",
+                            f"field {name!r} has dtype {_DTYPE_NAMES[value.dtype]}, "
+                            f"expected kind {kinds!r}")
+    if value.shape != shape:
+        raise ProtocolError("bad_shape",
+                            f"field {name!r} has shape {list(value.shape)}, expected {list(shape)}")
+    return value

@@ -1,0 +1,60 @@
+"""Opening Zenoh sessions the way the gateway expects: explicit endpoints, no multicast.
+
+The server opens its session in ``router`` mode listening on an endpoint; clients open in
+``client`` mode connected to it. ``ACS_ZENOH_LISTEN`` and ``ACS_ZENOH_CONNECT`` (comma-
+separated endpoints) override the defaults; flags override the environment.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import zenoh
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+"""Where the server listens and clients connect when nothing else is said."""
+
+LISTEN_ENV = "ACS_ZENOH_LISTEN"
+"""Environment variable with the endpoints a server (router) listens on."""
+CONNECT_ENV = "ACS_ZENOH_CONNECT"
+"""Environment variable with the endpoints a client connects to."""
+
+
+def _endpoints(value: str | list[str] | None, env: str) -> list[str]:
+    """Endpoints from an explicit value, else the environment, else the default."""
+    if value is None:
+        value = os.environ.get(env) or DEFAULT_ENDPOINT
+    if isinstance(value, str):
+        value = [v.strip() for v in value.split(",") if v.strip()]
+    for endpoint in value:
+        if "/" not in endpoint:
+            raise ValueError(f"Zenoh endpoint {endpoint!r} must look like tcp/HOST:PORT")
+    return list(value)
+
+
+def session_config(mode: str, listen: str | list[str] | None = None,
+                   connect: str | list[str] | None = None,
+                   multicast: bool = False) -> zenoh.Config:
+    """A Zenoh config for ``mode`` (``router``, ``peer`` or ``client``)."""
+    if mode not in ("router", "peer", "client"):
+        raise ValueError(f"Zenoh mode must be router, peer or client, not {mode!r}")
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("scouting/multicast/enabled", json.dumps(multicast))
+    if mode == "router" or listen is not None:
+        config.insert_json5("listen/endpoints", json.dumps(_endpoints(listen, LISTEN_ENV)))
+    if mode == "client" or connect is not None or os.environ.get(CONNECT_ENV):
+        config.insert_json5("connect/endpoints", json.dumps(_endpoints(connect, CONNECT_ENV)))
+    return config
+
+
+def open_router(listen: str | list[str] | None = None,
+                connect: str | list[str] | None = None) -> zenoh.Session:
+    """Open a router-mode session (what a server, or a standalone router, uses)."""
+    return zenoh.open(session_config("router", listen=listen, connect=connect))
+
+
+def open_client(connect: str | list[str] | None = None) -> zenoh.Session:
+    """Open a client-mode session connected to a router."""
+    return zenoh.open(session_config("client", connect=connect))

@@ -1,0 +1,169 @@
+"""Engine-agnostic ticking: command validation, staging, hold policy and frame building.
+
+The Zenoh host loop and the in-process backend both drive an engine through a
+:class:`Stepper`, so validation, ticks and frames are identical with and without Zenoh.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from acs_bridge.engine import Engine, EngineInfo
+from acs_bridge.messages import COMMAND_SOURCES, Command, Frame
+from acs_bridge.schema import ProtocolError
+
+MIN_HORIZONTAL_NORM = 1e-6
+"""A direction whose horizontal part is shorter than this has no heading and is refused."""
+
+MAX_DIRECTION_COMPONENT = 1e6
+"""Direction components beyond this magnitude are refused as out of range."""
+
+
+def check_command_values(info: EngineInfo, uavs: tuple[str, ...], velocity: np.ndarray,
+                         direction: np.ndarray) -> np.ndarray:
+    """Check speeds and directions against the engine's limits; return unit ENU directions.
+
+    Raises :class:`ProtocolError` naming the first offending UAV and world.
+    """
+    velocity = np.asarray(velocity, dtype=np.float64)
+    direction = np.asarray(direction, dtype=np.float64)
+    for name, values in (("velocity", velocity), ("direction", direction)):
+        bad = ~np.isfinite(values)
+        if bad.any():
+            world, col = np.argwhere(bad)[0][:2]
+            raise ProtocolError("bad_value", f"{name} of {uavs[col]} in world {world} is not "
+                                f"finite ({values[world, col]})")
+    low, high = info.v_min, info.v_max
+    outside = (velocity < low) | (velocity > high)
+    if outside.any():
+        world, col = np.argwhere(outside)[0]
+        raise ProtocolError("bad_value", f"velocity of {uavs[col]} in world {world} is "
+                            f"{velocity[world, col]:g} m/s, outside [{low:g}, {high:g}]")
+    if (np.abs(direction) > MAX_DIRECTION_COMPONENT).any():
+        raise ProtocolError("bad_value", f"direction components must be within "
+                            f"±{MAX_DIRECTION_COMPONENT:g}")
+    horizontal = np.hypot(direction[..., 0], direction[..., 1])
+    flat = horizontal < MIN_HORIZONTAL_NORM
+    if flat.any():
+        world, col = np.argwhere(flat)[0]
+        raise ProtocolError("bad_value", f"direction of {uavs[col]} in world {world} has no "
+                            "horizontal part (a UAV flies at a fixed altitude)")
+    unit = np.zeros_like(direction)
+    unit[..., 0] = direction[..., 0] / horizontal
+    unit[..., 1] = direction[..., 1] / horizontal
+    return unit
+
+
+class CommandBook:
+    """Collects validated commands for the current tick until every UAV has one."""
+
+    def __init__(self, info: EngineInfo) -> None:
+        self.info = info
+        self._column = {uav: i for i, uav in enumerate(info.agents)}
+        k, n = info.n_worlds, info.n_agents
+        self._velocity = np.zeros((k, n))
+        self._direction = np.zeros((k, n, 3))
+        self._have = np.zeros(n, dtype=bool)
+
+    def validate(self, command: Command, tick: int, stale_ticks: int = 0) -> np.ndarray:
+        """Check a command for ``tick`` (accepting up to ``stale_ticks`` late); return unit dirs."""
+        unknown = [u for u in command.uavs if u not in self._column]
+        if unknown:
+            raise ProtocolError("unknown_uav", f"unknown UAV {unknown[0]!r}; this simulation has "
+                                f"{list(self.info.agents)}")
+        if command.tick > tick:
+            raise ProtocolError("future_tick", f"command for tick {command.tick} arrived while "
+                                f"the server is at tick {tick}")
+        if command.tick < tick - stale_ticks:
+            raise ProtocolError("stale_tick", f"command for tick {command.tick} is stale; the "
+                                f"server is at tick {tick}")
+        return check_command_values(self.info, command.uavs, command.velocity, command.direction)
+
+    def stage(self, command: Command, unit_direction: np.ndarray) -> None:
+        """Stage a validated command; a later command for the same UAV replaces it."""
+        cols = [self._column[u] for u in command.uavs]
+        self._velocity[:, cols] = command.velocity
+        self._direction[:, cols] = unit_direction
+        self._have[cols] = True
+
+    def any_staged(self) -> bool:
+        """Whether at least one UAV has a command for this tick."""
+        return bool(self._have.any())
+
+    def complete(self) -> bool:
+        """Whether every UAV has a command for this tick."""
+        return bool(self._have.all())
+
+    def missing(self) -> list[str]:
+        """UAV ids with no command for this tick."""
+        return [u for u, have in zip(self.info.agents, self._have, strict=True) if not have]
+
+    def take(self, hold_velocity: np.ndarray, hold_direction: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return (velocity, direction, source) for the step, holding missing UAVs; clear."""
+        velocity = np.where(self._have[None, :], self._velocity, hold_velocity)
+        direction = np.where(self._have[None, :, None], self._direction, hold_direction)
+        source = np.where(self._have, COMMAND_SOURCES["command"], COMMAND_SOURCES["held"])
+        source = np.broadcast_to(source.astype(np.uint8), velocity.shape).copy()
+        self.clear()
+        return velocity, direction, source
+
+    def clear(self) -> None:
+        """Forget every staged command (after a step or a reset)."""
+        self._have[:] = False
+
+
+class Stepper:
+    """Drives an engine tick by tick and turns its results into frames."""
+
+    def __init__(self, engine: Engine, sim: str) -> None:
+        self.engine = engine
+        self.sim = sim
+        self.book = CommandBook(engine.info)
+        self.tick = 0
+        self.latest: Frame | None = None
+        self._pending_events: list[dict[str, Any]] = []
+        self._hold_velocity, self._hold_direction = engine.hold_command()
+
+    def report(self, event: dict[str, Any]) -> None:
+        """Add a gateway event (refused command, timeout) to the next frame."""
+        self._pending_events.append(event)
+
+    def reset(self, seed: int | None) -> Frame:
+        """Reset the engine and return frame 0."""
+        state = self.engine.reset(seed)
+        self.tick = 0
+        self.book.clear()
+        self._pending_events.clear()
+        self._hold_velocity, self._hold_direction = self.engine.hold_command()
+        self.latest = Frame(self.sim, 0, 0.0, state, None, None, None)
+        return self.latest
+
+    def step_staged(self) -> Frame:
+        """Step with the staged commands, holding the last applied command for missing UAVs.
+
+        After a reset (of all worlds, or of one world at its episode end) the held command is
+        the one that keeps each UAV's initial speed and heading.
+        """
+        velocity, direction, source = self.book.take(self._hold_velocity, self._hold_direction)
+        state = self.engine.step(velocity, direction)
+        state.events = self._pending_events + state.events
+        self._pending_events = []
+        source[state.reset] = COMMAND_SOURCES["reset"]
+        self._hold_velocity, self._hold_direction = velocity, direction
+        if state.reset.any():
+            fresh_velocity, fresh_direction = self.engine.hold_command()
+            self._hold_velocity = np.where(state.reset[:, None], fresh_velocity, velocity)
+            self._hold_direction = np.where(state.reset[:, None, None], fresh_direction, direction)
+        self.tick += 1
+        self.latest = Frame(self.sim, self.tick, self.tick * self.engine.info.dt, state,
+                            velocity.astype(np.float32), direction.astype(np.float32), source)
+        return self.latest
+
+    def step(self, command: Command) -> Frame:
+        """Validate one command for the current tick, then step (in-process use)."""
+        unit = self.book.validate(command, self.tick)
+        self.book.stage(command, unit)
+        return self.step_staged()

@@ -1,0 +1,104 @@
+"""``acs-server``: run the ACS-like engine behind the Zenoh gateway.
+
+    acs-server --scenario wargame --agents 3            # lockstep, one world
+    acs-server --scenario spread --worlds 64 --sim s1   # 64 batched worlds as simulation s1
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import signal
+import sys
+import threading
+
+from acs_bridge.host import Host, HostConfig
+from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
+from sim_server.config import ScenarioError, load_scenario
+from sim_server.engine import AcsEngine
+
+log = logging.getLogger("acs.server")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer of at least 1."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number above 0."""
+    value = float(text)
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``acs-server``."""
+    p = argparse.ArgumentParser(prog="acs-server", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--scenario", default="wargame",
+                   help="built-in scenario name (wargame, spread) or path to a TOML file")
+    p.add_argument("--agents", type=positive_int, default=None,
+                   help="number of UAVs (and targets); default: the scenario's")
+    p.add_argument("--worlds", type=positive_int, default=1, help="K worlds stepped together")
+    p.add_argument("--sim", default=os.environ.get("ACS_SIM", "default"),
+                   help="simulation id, the <sim> of acs/<sim>/... (env ACS_SIM)")
+    p.add_argument("--listen", default=None,
+                   help=f"Zenoh endpoint(s) to listen on (env {LISTEN_ENV}; "
+                   f"default {DEFAULT_ENDPOINT})")
+    p.add_argument("--connect", default=None,
+                   help="Zenoh endpoint(s) of other routers to join (scale-out)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--rate", type=positive_float, default=10.0,
+                   help="real-time mode: ticks per second")
+    p.add_argument("--command-timeout", type=positive_float, default=5.0,
+                   help="lockstep: seconds to wait for missing commands before holding them")
+    p.add_argument("--seed", type=int, default=0, help="seed of the start-up reset")
+    p.add_argument("--max-ticks", type=positive_int, default=None,
+                   help="exit after this many ticks")
+    p.add_argument("--log-level", default="INFO",
+                   choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-server``."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    try:
+        scenario = load_scenario(args.scenario, agents=args.agents)
+        config = HostConfig(sim=args.sim, mode=args.mode, command_timeout_s=args.command_timeout,
+                            rate_hz=args.rate, seed=args.seed, max_ticks=args.max_ticks)
+        engine = AcsEngine(scenario, n_worlds=args.worlds)
+    except (ScenarioError, ValueError) as exc:
+        print(f"acs-server: error: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        session = open_router(listen=args.listen, connect=args.connect)
+    except Exception as exc:  # zenoh raises ZError for busy or malformed endpoints
+        print(f"acs-server: error: cannot open Zenoh session: {exc}", file=sys.stderr)
+        return 2
+    host = Host(engine, session, config)
+    log.info("serving %s (%d UAVs, %d worlds, %s) as acs/%s on %s", scenario.name,
+             scenario.uav.count, args.worlds, args.mode, args.sim,
+             args.listen or os.environ.get(LISTEN_ENV) or DEFAULT_ENDPOINT)
+    try:
+        host.serve(stop)
+    finally:
+        log.info("stopping after %d ticks (%d refused messages, %d timeouts)",
+                 host.stepper.tick, host.refused, host.timeouts)
+        host.close()
+        session.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

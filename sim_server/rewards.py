@@ -1,0 +1,37 @@
+"""Per-UAV reward: the paper's equations (2)-(3) with the sign made explicit, plus penalties.
+
+    r_i = - min_{j unfound} D(i, j) / distance_scale      (closer is better; 0 once all found)
+          - collision_penalty * [i collides]              (the paper's C = -1)
+          - detection_penalty * [i inside a radar range]  (ours: the paper only says "bypass")
+          + arrival_bonus * (targets i found this step)   (ours: makes arrivals worth it)
+
+Differences from the paper: it writes R_i = min_j D(i, j) + C with no sign and over all
+targets; we negate the distance (so that closer is better, as its text says) and take the
+minimum over targets not yet found, so that a UAV moves on after an arrival instead of
+circling a found target. The detection penalty and arrival bonus are configurable (0 turns
+them off). Each UAV's reward depends only on the state, never on the order agents are read.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim_server.config import RewardConfig
+
+
+def compute_rewards(cfg: RewardConfig, uav_target_dist: np.ndarray, found: np.ndarray,
+                    colliding: np.ndarray, detected: np.ndarray,
+                    arrivals_by_uav: np.ndarray) -> np.ndarray:
+    """(K, N) float32 rewards from distances (K,N,T) m, found (K,T) and per-UAV flags/counts."""
+    k, n, t = uav_target_dist.shape
+    if t:
+        masked = np.where(found[:, None, :], np.inf, uav_target_dist)
+        nearest = masked.min(axis=2)
+        nearest = np.where(np.isfinite(nearest), nearest, 0.0)
+    else:
+        nearest = np.zeros((k, n))
+    reward = (-nearest / cfg.distance_scale_m
+              - cfg.collision_penalty * colliding
+              - cfg.detection_penalty * detected
+              + cfg.arrival_bonus * arrivals_by_uav)
+    return reward.astype(np.float32)

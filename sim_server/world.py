@@ -1,0 +1,111 @@
+"""The batched state of K worlds as numpy arrays with a leading world dimension.
+
+Each world has its own ``np.random.Generator``; all of them are spawned from the one seed of
+a reset, so a reset seed fixes every later layout, auto-resets included.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim_server.config import Scenario
+from sim_server.geodesy import LocalFrame, ecef_to_lla
+from sim_server.layout import generate_layout
+
+STATUS_DETECTED = 1
+"""Status bit: the UAV is inside a radar's detection range now."""
+STATUS_COLLIDING = 2
+"""Status bit: the UAV is in collision now."""
+STATUS_WAS_DETECTED = 4
+"""Status bit: the UAV has been detected at some point this episode."""
+STATUS_ARRIVED = 8
+"""Status bit: the UAV has found at least one target this episode."""
+
+
+class BatchedWorlds:
+    """Positions, speeds, headings, layouts and flags of K worlds."""
+
+    def __init__(self, scenario: Scenario, n_worlds: int, frame: LocalFrame) -> None:
+        k, n = n_worlds, scenario.uav.count
+        r, t = scenario.radar.count, scenario.n_targets
+        self.scenario = scenario
+        self.frame = frame
+        self.n_worlds = k
+        self.pos = np.zeros((k, n, 2))
+        self.speed = np.zeros((k, n))
+        self.heading = np.zeros((k, n))
+        self.radar_xy = np.zeros((k, r, 2))
+        self.target_xy = np.zeros((k, t, 2))
+        self.found = np.zeros((k, t), dtype=bool)
+        self.detected = np.zeros((k, n), dtype=bool)
+        self.was_detected = np.zeros((k, n), dtype=bool)
+        self.arrived = np.zeros((k, n), dtype=bool)
+        self.contacts = np.zeros((k, n, n), dtype=bool)
+        self.done = np.zeros(k, dtype=bool)
+        self.episode = np.zeros(k, dtype=np.int32)
+        self.episode_step = np.zeros(k, dtype=np.int32)
+        self.radar_truth = {"enu": np.zeros((k, r, 3)), "lla": np.zeros((k, r, 3)),
+                            "ecef": np.zeros((k, r, 3)),
+                            "range_m": np.full((k, r), scenario.radar.detection_range_m,
+                                               dtype=np.float32)}
+        self.target_truth = {"enu": np.zeros((k, t, 3)), "lla": np.zeros((k, t, 3)),
+                             "ecef": np.zeros((k, t, 3))}
+        self.rngs: list[np.random.Generator] = []
+
+    def reset_all(self, seed: int | None) -> None:
+        """Reseed every world from ``seed`` and draw fresh layouts."""
+        children = np.random.SeedSequence(seed).spawn(self.n_worlds)
+        self.rngs = [np.random.default_rng(c) for c in children]
+        self.episode[:] = 0
+        self.reset_worlds(np.arange(self.n_worlds))
+
+    def reset_worlds(self, worlds: np.ndarray) -> None:
+        """Start a new episode in each of ``worlds``, each from its own generator.
+
+        The static truth arrays are replaced, not written in place, so a state returned
+        earlier keeps showing the layout it was taken from.
+        """
+        if len(worlds) == 0:
+            return
+        self.radar_truth = {key: value.copy() for key, value in self.radar_truth.items()}
+        self.target_truth = {key: value.copy() for key, value in self.target_truth.items()}
+        for w in worlds:
+            self._reset_world(int(w))
+
+    def _reset_world(self, w: int) -> None:
+        """Start a new episode in world ``w`` (static truth arrays already detached)."""
+        layout = generate_layout(self.scenario, self.rngs[w])
+        self.pos[w] = layout.uav_xy
+        self.heading[w] = layout.uav_heading
+        self.speed[w] = self.scenario.uav.v_initial
+        self.radar_xy[w] = layout.radar_xy
+        self.target_xy[w] = layout.target_xy
+        for flags in (self.found, self.detected, self.was_detected, self.arrived, self.contacts):
+            flags[w] = False
+        self.done[w] = False
+        self.episode_step[w] = 0
+        for truth, xy in ((self.radar_truth, layout.radar_xy),
+                          (self.target_truth, layout.target_xy)):
+            enu = np.zeros((len(xy), 3))
+            enu[:, :2] = xy
+            truth["enu"][w] = enu
+            truth["ecef"][w] = self.frame.enu_to_ecef(enu)
+            truth["lla"][w] = self.frame.enu_to_lla(enu)
+
+    def velocity_xy(self) -> np.ndarray:
+        """(K, N, 2) east/north velocity, m/s."""
+        return self.speed[..., None] * np.stack([np.cos(self.heading), np.sin(self.heading)], -1)
+
+    def uav_truth(self) -> dict[str, np.ndarray]:
+        """UAV positions (ENU, lat/lon/alt, ECEF), velocity and status bits."""
+        k, n, _ = self.pos.shape
+        enu = np.empty((k, n, 3))
+        enu[..., :2] = self.pos
+        enu[..., 2] = self.scenario.uav.altitude_m
+        ecef = self.frame.enu_to_ecef(enu)
+        vel = np.zeros((k, n, 3), dtype=np.float32)
+        vel[..., :2] = self.velocity_xy()
+        status = (STATUS_DETECTED * self.detected + STATUS_COLLIDING * self.contacts.any(-1)
+                  + STATUS_WAS_DETECTED * self.was_detected + STATUS_ARRIVED * self.arrived)
+        return {"enu": enu, "lla": ecef_to_lla(ecef), "ecef": ecef, "vel_enu": vel,
+                "status": status.astype(np.uint8)}

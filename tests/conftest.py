@@ -1,0 +1,57 @@
+"""Shared fixtures: free loopback endpoints and real server processes."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+
+import pytest
+
+from acs_bridge.client import Client
+
+os.environ.setdefault("RERUN_ANALYTICS", "0")
+
+
+def free_endpoint() -> str:
+    """A TCP endpoint on loopback whose port was free a moment ago."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+@pytest.fixture
+def endpoint() -> str:
+    """A fresh loopback endpoint for one test."""
+    return free_endpoint()
+
+
+@pytest.fixture
+def start_server() -> Iterator[Callable[..., subprocess.Popen]]:
+    """Start ``python -m sim_server`` with extra flags; waits until ``info`` answers.
+
+    Usage: ``proc = start_server(endpoint, "--scenario", "wargame", sim="t1")``.
+    Every server started is terminated (SIGTERM, then killed) at teardown.
+    """
+    procs: list[subprocess.Popen] = []
+
+    def start(endpoint: str, *args: str, sim: str = "test",
+              timeout_s: float = 30.0) -> subprocess.Popen:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "sim_server", "--listen", endpoint, "--sim", sim,
+             "--log-level", "WARNING", *args])
+        procs.append(proc)
+        with Client(sim=sim, connect=endpoint, agent="probe", timeout_s=timeout_s):
+            pass  # connecting reads info, so the server is up
+        return proc
+
+    yield start
+    for proc in procs:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
