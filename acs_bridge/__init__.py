@@ -1,0 +1,1 @@
+"""Engine-agnostic gateway: wire schema, key space, Engine interface, host loop and client."""

@@ -54,7 +54,7 @@ class Client:
         self.agent = keys.check_id(agent, "agent id")
         self.timeout_s = timeout_s
         self._own_session = session is None
-        self.session = session or open_client(connect)
+        self.session = session or open_client(connect, timeout_s)
         self._frames: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._errors: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._subscribers = [

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 
 import zenoh
 
@@ -55,6 +56,23 @@ def open_router(listen: str | list[str] | None = None,
     return zenoh.open(session_config("router", listen=listen, connect=connect))
 
 
-def open_client(connect: str | list[str] | None = None) -> zenoh.Session:
-    """Open a client-mode session connected to a router."""
-    return zenoh.open(session_config("client", connect=connect))
+class RouterUnreachableError(ConnectionError):
+    """No Zenoh router answered at the given endpoints before the deadline."""
+
+
+def open_client(connect: str | list[str] | None = None, timeout_s: float = 10.0) -> zenoh.Session:
+    """Open a client-mode session, retrying until a router answers or ``timeout_s`` passes.
+
+    Retrying lets an agent start before (or together with) its server.
+    """
+    config_endpoints = _endpoints(connect, CONNECT_ENV)
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return zenoh.open(session_config("client", connect=config_endpoints))
+        except zenoh.ZError as exc:
+            if time.monotonic() >= deadline:
+                raise RouterUnreachableError(
+                    f"no Zenoh router at {config_endpoints} within {timeout_s:g}s ({exc})"
+                ) from None
+            time.sleep(0.2)  # a router that is still starting; try again

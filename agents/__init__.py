@@ -1,0 +1,1 @@
+"""Learning and acting: policies, the acting process, trainers, evaluators, visualiser."""

@@ -1,0 +1,1 @@
+"""The built-in ACS-like engine: geodesy, entities, flight, sensors, scenarios."""

@@ -113,7 +113,7 @@ class AcsEngine(Engine):
         d_target = pairwise_distance(w.pos, w.target_xy)
         in_view = d_target <= s.uav.surveillance_range_m
         new_found = in_view.any(axis=1) & ~w.found & live[:, None]
-        finder = np.argmax(in_view, axis=1)
+        finder = np.argmin(d_target, axis=1)  # the closest UAV is credited
         arrivals_by_uav = np.zeros(w.pos.shape[:2])
         for world, target in np.argwhere(new_found):
             uav = finder[world, target]
