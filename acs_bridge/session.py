@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import time
 
 import zenoh
@@ -76,3 +77,10 @@ def open_client(connect: str | list[str] | None = None, timeout_s: float = 10.0)
                     f"no Zenoh router at {config_endpoints} within {timeout_s:g}s ({exc})"
                 ) from None
             time.sleep(0.2)  # a router that is still starting; try again
+
+
+def free_loopback_endpoint() -> str:
+    """A ``tcp/127.0.0.1:PORT`` endpoint whose port was free a moment ago."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -11,21 +10,15 @@ from collections.abc import Callable, Iterator
 import pytest
 
 from acs_bridge.client import Client
+from acs_bridge.session import free_loopback_endpoint
 
 os.environ.setdefault("RERUN_ANALYTICS", "0")
-
-
-def free_endpoint() -> str:
-    """A TCP endpoint on loopback whose port was free a moment ago."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 @pytest.fixture
 def endpoint() -> str:
     """A fresh loopback endpoint for one test."""
-    return free_endpoint()
+    return free_loopback_endpoint()
 
 
 @pytest.fixture

@@ -47,7 +47,7 @@ def test_bad_files(tmp_path: Path) -> None:
         load_scenario(str(broken))
     with pytest.raises(ScenarioError, match="does not exist"):
         load_scenario(str(tmp_path / "missing.toml"))
-    with pytest.raises(ScenarioError, match="unknown scenario 'nope'.*spread.*wargame"):
+    with pytest.raises(ScenarioError, match=r"unknown scenario .nope.*spread.*wargame"):
         load_scenario("nope")
 
 

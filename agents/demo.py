@@ -1,0 +1,108 @@
+"""``acs-demo``: the main job on one machine: server, agent, evaluator and recorder.
+
+    acs-demo --episodes 5 --scenario wargame --agents 3
+
+Starts each as its own process talking over Zenoh on loopback: the ACS-like server, the
+evaluator (``acs-evaluator``), the Rerun recorder (``acs-viz --save``) and the agent
+(``acs-agent``, the greedy scripted policy until a trained one is shipped). It waits for
+the evaluator to report ``--episodes`` episodes, prints its table, and stops everything
+(also on Ctrl-C). Outputs go to ``--out`` (default ``runs/``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from acs_bridge.session import free_loopback_endpoint
+from agents.evaluator import READY_LINE
+
+SIM = "demo"
+
+
+def module(name: str, *args: str) -> list[str]:
+    """Command line running ``python -m name args`` with this interpreter."""
+    return [sys.executable, "-m", name, *args]
+
+
+def wait_for_line(proc: subprocess.Popen, line: str, timeout_s: float) -> None:
+    """Read ``proc``'s stdout until ``line`` appears; raise if it exits or time runs out."""
+    deadline = time.monotonic() + timeout_s
+    assert proc.stdout is not None
+    while time.monotonic() < deadline:
+        text = proc.stdout.readline()
+        if not text and proc.poll() is not None:
+            raise RuntimeError(f"{proc.args[2]} exited with code {proc.returncode}")
+        if text.strip() == line:
+            return
+    raise TimeoutError(f"{proc.args[2]} did not get ready within {timeout_s:g}s")
+
+
+def stop_all(procs: list[subprocess.Popen]) -> None:
+    """SIGTERM every process still running, then kill the ones that do not exit."""
+    for proc in reversed(procs):
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+    for proc in procs:
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``acs-demo``."""
+    p = argparse.ArgumentParser(prog="acs-demo", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--scenario", default="wargame")
+    p.add_argument("--agents", type=int, default=3)
+    p.add_argument("--episodes", type=int, default=5)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("runs"))
+    p.add_argument("--no-record", action="store_true", help="do not write a Rerun recording")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-demo``."""
+    args = build_parser().parse_args(argv)
+    if args.episodes < 1 or args.agents < 1:
+        print("acs-demo: error: --episodes and --agents must be at least 1", file=sys.stderr)
+        return 2
+    endpoint = free_loopback_endpoint()
+    common = ["--sim", SIM, "--connect", endpoint]
+    args.out.mkdir(parents=True, exist_ok=True)
+    report, recording = args.out / "demo-eval.json", args.out / "demo.rrd"
+    procs: list[subprocess.Popen] = []
+    try:
+        procs.append(subprocess.Popen(module(
+            "sim_server", "--listen", endpoint, "--sim", SIM, "--scenario", args.scenario,
+            "--agents", str(args.agents), "--seed", str(args.seed), "--log-level", "WARNING")))
+        evaluator = subprocess.Popen(module(
+            "agents.evaluator", *common, "--episodes", str(args.episodes), "--json",
+            str(report), "--log-level", "INFO"), stdout=subprocess.PIPE, text=True)
+        procs.append(evaluator)
+        wait_for_line(evaluator, READY_LINE, timeout_s=60)
+        if not args.no_record:
+            procs.append(subprocess.Popen(module("agents.viz.cli", *common, "--save",
+                                                 str(recording))))
+        procs.append(subprocess.Popen(module("agents.act", *common, "--log-level", "WARNING")))
+        out, _ = evaluator.communicate()
+        print(out, end="")
+    except KeyboardInterrupt:
+        print("acs-demo: interrupted; stopping", file=sys.stderr)
+    finally:
+        stop_all(procs)
+    print(f"evaluation report: {report}")
+    if not args.no_record:
+        print(f"recording: {recording} (open it with: acs-replay {recording})")
+    return 0 if report.exists() else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

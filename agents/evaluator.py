@@ -1,0 +1,117 @@
+"""``acs-evaluator``: a subscriber that reports episode metrics of a running simulation.
+
+    acs-evaluator --sim default --episodes 100 --json runs/eval.json
+
+It only listens to frames (lossless ``frame`` key), so it can watch any agent fly any engine.
+It prints a line per finished episode, and at the end (episodes reached, Ctrl-C, SIGTERM or
+an idle server) the totals as a Markdown table; ``--json`` writes the report atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from acs_bridge.client import Client, GatewayTimeout
+from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
+from agents.metrics import EpisodeTracker, markdown_table, summarise
+
+log = logging.getLogger("acs.evaluator")
+
+READY_LINE = "evaluator: listening"
+"""Printed on stdout once subscribed, so launchers can start the agent after it."""
+
+
+def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
+    """Write JSON to ``path`` through a temporary file and a rename (never half-written)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as out:
+            json.dump(data, out, indent=2)
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def evaluate(client: Client, episodes: int | None, stop: threading.Event,
+             idle_timeout_s: float) -> EpisodeTracker:
+    """Collect episodes from the frame stream until a limit, a stop, or silence."""
+    tracker = EpisodeTracker(client.info.engine.n_targets)
+    last_frame = time.monotonic()
+    while not stop.is_set() and (episodes is None or len(tracker.records) < episodes):
+        frame = client.next_frame(timeout_s=0.25)
+        if frame is None:
+            if time.monotonic() - last_frame >= idle_timeout_s:
+                log.info("no frame for %.0fs; stopping", idle_timeout_s)
+                break
+            continue
+        last_frame = time.monotonic()
+        for record in tracker.add(frame):
+            log.info("episode %d (world %d): %d steps, %d arrivals, %d detected, %s",
+                     len(tracker.records), record.world, record.steps, record.arrivals,
+                     record.detections, record.reason)
+    return tracker
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``acs-evaluator``."""
+    p = argparse.ArgumentParser(prog="acs-evaluator", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--sim", default="default", help="simulation id to watch")
+    p.add_argument("--connect", default=None,
+                   help=f"Zenoh endpoint(s) of the server (env {CONNECT_ENV}; "
+                   f"default {DEFAULT_ENDPOINT})")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="stop after this many finished episodes")
+    p.add_argument("--json", type=Path, default=None, help="write the report here")
+    p.add_argument("--label", default=None, help="row label of the Markdown table")
+    p.add_argument("--idle-timeout", type=float, default=60.0,
+                   help="stop when no frame arrives for this many seconds")
+    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING"))
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-evaluator``."""
+    args = build_parser().parse_args(argv)
+    if args.episodes is not None and args.episodes < 1:
+        print("acs-evaluator: error: --episodes must be at least 1", file=sys.stderr)
+        return 2
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        client = Client(sim=args.sim, connect=args.connect, agent="evaluator")
+    except (GatewayTimeout, RouterUnreachableError, ValueError) as exc:
+        print(f"acs-evaluator: error: {exc}", file=sys.stderr)
+        return 2
+    with client:
+        print(READY_LINE, flush=True)
+        tracker = evaluate(client, args.episodes, stop, args.idle_timeout)
+        info = client.info
+    report = summarise(tracker.records)
+    report.update(sim=args.sim, scenario=info.engine.scenario, agents=info.engine.n_agents,
+                  engine=info.engine.engine)
+    label = args.label or f"{info.engine.scenario}, {info.engine.n_agents} agents"
+    print(markdown_table(report, label), flush=True)
+    if args.json is not None:
+        write_json_atomic(args.json, report)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

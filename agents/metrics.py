@@ -1,0 +1,117 @@
+"""Episode metrics from the frame stream alone (the paper's Table 1 and a little more).
+
+Per finished episode: steps, arrivals (targets found), UAVs detected (distinct UAVs that were
+inside a radar's range at least once), collisions (pairs entering contact) and success (every
+target found and no UAV detected). Episodes whose start was not seen (joined mid-episode) are
+not counted, so a late subscriber never reports a truncated episode as a short one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from acs_bridge.messages import Frame
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """What one finished episode amounted to."""
+
+    world: int
+    """World index within the server's K worlds."""
+    episode: int
+    """The world's episode counter."""
+    steps: int
+    """Steps taken."""
+    arrivals: int
+    """Targets found."""
+    detections: int
+    """Distinct UAVs detected at least once."""
+    collisions: int
+    """Collision events (a pair entering contact)."""
+    success: bool
+    """Every target found and no UAV detected."""
+    reason: str
+    """``terminated`` or ``truncated``."""
+
+
+class EpisodeTracker:
+    """Feeds on frames and collects an :class:`EpisodeRecord` per finished episode."""
+
+    def __init__(self, n_targets: int) -> None:
+        self.n_targets = n_targets
+        self.records: list[EpisodeRecord] = []
+        self._seen_start: dict[int, int] = {}
+        self._collisions: dict[int, int] = {}
+
+    def add(self, frame: Frame) -> list[EpisodeRecord]:
+        """Account for one frame; return the episodes it finished."""
+        state = frame.state
+        for world in np.flatnonzero(state.episode_step == 0):
+            self._seen_start[int(world)] = int(state.episode[world])
+            self._collisions[int(world)] = 0
+        finished = []
+        for event in state.events:
+            world = event["world"]
+            if event["kind"] == "collision" and world in self._collisions:
+                self._collisions[world] += 1
+            elif event["kind"] == "episode_end":
+                episode = int(state.episode[world])
+                if self._seen_start.get(world) != episode:
+                    continue  # started before we joined
+                finished.append(self._close(world, episode, event))
+        self.records.extend(finished)
+        return finished
+
+    def _close(self, world: int, episode: int, event: dict[str, Any]) -> EpisodeRecord:
+        arrivals, detected = int(event["arrivals"]), int(event["detected_uavs"])
+        del self._seen_start[world]
+        return EpisodeRecord(world=world, episode=episode, steps=int(event["steps"]),
+                             arrivals=arrivals, detections=detected,
+                             collisions=self._collisions.pop(world, 0),
+                             success=arrivals == self.n_targets and detected == 0,
+                             reason=event["reason"])
+
+
+def _mean_and_interval(values: list[float]) -> tuple[float, float]:
+    """Mean and the half-width of a normal 95% interval (0 for fewer than 2 values)."""
+    if not values:
+        return math.nan, math.nan
+    mean = float(np.mean(values))
+    if len(values) < 2:
+        return mean, 0.0
+    return mean, float(1.96 * np.std(values, ddof=1) / math.sqrt(len(values)))
+
+
+def summarise(records: list[EpisodeRecord]) -> dict[str, Any]:
+    """The JSON report: totals with 95% intervals, and every episode."""
+    report: dict[str, Any] = {"episodes": len(records)}
+    for key, attr in (("steps_per_episode", "steps"), ("arrivals_per_episode", "arrivals"),
+                      ("detections_per_episode", "detections"),
+                      ("collisions_per_episode", "collisions")):
+        mean, half = _mean_and_interval([getattr(r, attr) for r in records])
+        report[key] = mean
+        report[f"{key}_ci95"] = half
+    report["success_rate"] = (float(np.mean([r.success for r in records])) if records
+                              else math.nan)
+    report["per_episode"] = [asdict(r) for r in records]
+    return report
+
+
+def markdown_table(report: dict[str, Any], label: str) -> str:
+    """A Markdown table laid out like the paper's Table 1, for one run."""
+    def cell(key: str) -> str:
+        return f"{report[key]:.2f} ± {report[key + '_ci95']:.2f}"
+
+    return "\n".join([
+        "| run | episodes | steps per episode | arrivals per episode | UAVs detected per "
+        "episode | collisions per episode | success rate |",
+        "|---|---|---|---|---|---|---|",
+        f"| {label} | {report['episodes']} | {cell('steps_per_episode')} | "
+        f"{cell('arrivals_per_episode')} | {cell('detections_per_episode')} | "
+        f"{cell('collisions_per_episode')} | {report['success_rate']:.1%} |",
+    ])
