@@ -1,0 +1,157 @@
+"""Reading ``compose.yaml`` into local process specs (what ``acs-up`` runs).
+
+compose.yaml stays the one source of truth for the service graph: a service's command,
+environment, health check, ``depends_on`` and profiles are taken as written; only host names
+of other services are mapped to loopback (``tcp/server:7447`` -> ``tcp/127.0.0.1:7447``) and,
+on request, ports are remapped (so tests can run beside a real deployment).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class ComposeError(ValueError):
+    """A compose file this launcher cannot run, with the reason."""
+
+
+@dataclass(frozen=True)
+class HealthCheck:
+    """A compose health check as a local command."""
+
+    command: list[str]
+    """The argv of the check; exit code 0 means healthy."""
+    interval_s: float = 5.0
+    """Seconds between tries."""
+    retries: int = 3
+    """Failed tries before the service is declared unhealthy."""
+    start_period_s: float = 0.0
+    """Seconds during which failures do not count."""
+
+
+@dataclass(frozen=True)
+class ServiceSpec:
+    """One compose service, ready to run as a local process."""
+
+    name: str
+    """Service name."""
+    command: list[str]
+    """The argv, with host names and ports mapped."""
+    environment: dict[str, str]
+    """Extra environment variables, mapped likewise."""
+    depends_on: dict[str, str] = field(default_factory=dict)
+    """Service name -> condition (``service_started`` or ``service_healthy``)."""
+    healthcheck: HealthCheck | None = None
+    """How to tell the service is ready, if it says."""
+
+
+def _duration(text: Any) -> float:
+    """Compose durations like ``5s``, ``1m30s``, ``500ms`` -> seconds."""
+    if isinstance(text, int | float):
+        return float(text)
+    parts = re.findall(r"(\d+(?:\.\d+)?)(ms|s|m|h)", str(text))
+    if not parts:
+        raise ComposeError(f"cannot read duration {text!r}")
+    scale = {"ms": 0.001, "s": 1.0, "m": 60.0, "h": 3600.0}
+    return sum(float(v) * scale[u] for v, u in parts)
+
+
+def _mapper(services: list[str], ports: dict[int, int]):
+    """A function rewriting service host names to 127.0.0.1 and remapping ports."""
+    hosts = "|".join(re.escape(s) for s in sorted(services, key=len, reverse=True))
+    host_re = re.compile(rf"(?<=/)(?:{hosts})(?=:\d)") if hosts else None
+
+    def rewrite(text: str) -> str:
+        if host_re is not None:
+            text = host_re.sub("127.0.0.1", text)
+        for old, new in ports.items():
+            text = re.sub(rf":{old}\b", f":{new}", text)
+        return text
+
+    return rewrite
+
+
+def _environment(raw: Any) -> dict[str, str]:
+    if raw is None:
+        return {}
+    if isinstance(raw, list):
+        return dict(item.split("=", 1) for item in raw)
+    return {str(k): "" if v is None else str(v) for k, v in raw.items()}
+
+
+def _depends(raw: Any) -> dict[str, str]:
+    if raw is None:
+        return {}
+    if isinstance(raw, list):
+        return {name: "service_started" for name in raw}
+    return {name: (cond or {}).get("condition", "service_started") for name, cond in raw.items()}
+
+
+def _healthcheck(raw: Any, rewrite) -> HealthCheck | None:
+    if not raw or raw.get("disable"):
+        return None
+    test = raw.get("test")
+    if not isinstance(test, list) or test[0] not in ("CMD", "CMD-SHELL"):
+        raise ComposeError(f"health check test {test!r} must be a CMD or CMD-SHELL list")
+    command = [rewrite(t) for t in test[1:]] if test[0] == "CMD" else ["sh", "-c", test[1]]
+    return HealthCheck(command=command, interval_s=_duration(raw.get("interval", "5s")),
+                       retries=int(raw.get("retries", 3)),
+                       start_period_s=_duration(raw.get("start_period", "0s")))
+
+
+def load_services(path: Path, profiles: list[str] | None = None,
+                  ports: dict[int, int] | None = None) -> list[ServiceSpec]:
+    """The services of ``path`` active for ``profiles``, in dependency order."""
+    try:
+        document = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ComposeError(f"cannot read {path}: {exc}") from None
+    services = (document or {}).get("services") or {}
+    if not services:
+        raise ComposeError(f"{path} defines no services")
+    active = {name: s for name, s in services.items()
+              if not s.get("profiles") or set(s["profiles"]) & set(profiles or [])}
+    rewrite = _mapper(list(services), ports or {})
+    specs: dict[str, ServiceSpec] = {}
+    for name, s in active.items():
+        command = s.get("command")
+        if isinstance(command, str) or not command:
+            raise ComposeError(f"service {name!r}: command must be a non-empty list")
+        depends = _depends(s.get("depends_on"))
+        for dep in depends:
+            if dep not in services:
+                raise ComposeError(f"service {name!r} depends on unknown service {dep!r}")
+            if dep not in active:
+                raise ComposeError(f"service {name!r} depends on {dep!r}, which is not in "
+                                   f"the profiles {profiles or []}")
+        specs[name] = ServiceSpec(
+            name=name, command=[rewrite(str(c)) for c in command],
+            environment={k: rewrite(v) for k, v in _environment(s.get("environment")).items()},
+            depends_on=depends, healthcheck=_healthcheck(s.get("healthcheck"), rewrite))
+    return _ordered(specs)
+
+
+def _ordered(specs: dict[str, ServiceSpec]) -> list[ServiceSpec]:
+    """Topological order of ``depends_on``; a cycle is an error."""
+    done: list[ServiceSpec] = []
+    state: dict[str, str] = {}
+
+    def visit(name: str, trail: tuple[str, ...]) -> None:
+        if state.get(name) == "done":
+            return
+        if state.get(name) == "visiting":
+            raise ComposeError(f"dependency cycle: {' -> '.join((*trail, name))}")
+        state[name] = "visiting"
+        for dep in specs[name].depends_on:
+            visit(dep, (*trail, name))
+        state[name] = "done"
+        done.append(specs[name])
+
+    for name in specs:
+        visit(name, ())
+    return done

@@ -1,0 +1,79 @@
+"""compose.yaml is valid, its graph is sound, and its services run as local processes."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from acs_bridge.compose import ComposeError, load_services
+from acs_bridge.session import free_loopback_endpoint
+
+ROOT = Path(__file__).resolve().parent.parent
+COMPOSE = ROOT / "compose.yaml"
+BIN = Path(sys.executable).parent
+
+
+def test_compose_is_valid_against_the_compose_spec() -> None:
+    result = subprocess.run([str(BIN / "check-jsonschema"), "--builtin-schema",
+                             "vendor.compose-spec", str(COMPOSE)], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_depends_on_names_services_and_commands_exist() -> None:
+    document = yaml.safe_load(COMPOSE.read_text())
+    names = set(document["services"])
+    for service in document["services"].values():
+        assert set(service.get("depends_on") or {}) <= names
+    scripts = {line.split("=")[0].strip() for line in
+               (ROOT / "pyproject.toml").read_text().split("[project.scripts]")[1]
+               .split("\n\n")[0].splitlines()[1:]}
+    for spec in load_services(COMPOSE, profiles=["train", "eval"]):
+        assert spec.command[0] in scripts, spec.command
+        assert shutil.which(spec.command[0], path=str(BIN)), spec.command[0]
+
+
+def test_loader_maps_hosts_and_ports_and_orders_dependencies() -> None:
+    services = load_services(COMPOSE, ports={7447: 17447})
+    order = [s.name for s in services]
+    assert order.index("server") < order.index("agent")
+    agent = next(s for s in services if s.name == "agent")
+    assert agent.environment["ACS_ZENOH_CONNECT"] == "tcp/127.0.0.1:17447"
+    server = next(s for s in services if s.name == "server")
+    assert "tcp/0.0.0.0:17447" in server.command
+    assert server.healthcheck is not None and "tcp/127.0.0.1:17447" in \
+        server.healthcheck.command
+
+
+def test_loader_refuses_broken_graphs(tmp_path: Path) -> None:
+    bad = tmp_path / "compose.yaml"
+    bad.write_text("services:\n  a:\n    command: [x]\n    depends_on: [b]\n")
+    with pytest.raises(ComposeError, match="unknown service 'b'"):
+        load_services(bad)
+    bad.write_text("services:\n  a:\n    command: [x]\n    depends_on: [b]\n"
+                   "  b:\n    command: [y]\n    depends_on: [a]\n")
+    with pytest.raises(ComposeError, match="cycle"):
+        load_services(bad)
+
+
+def test_acs_up_runs_the_default_profile_until_the_evaluator_is_done(tmp_path: Path) -> None:
+    workdir = tmp_path / "deploy"
+    workdir.mkdir()
+    shutil.copy(COMPOSE, workdir / "compose.yaml")
+    port = free_loopback_endpoint().rsplit(":", 1)[1]
+    env = {**os.environ, "RERUN_ANALYTICS": "0"}
+    result = subprocess.run([str(BIN / "acs-up"), "--port", f"7447={port}", "--until",
+                             "evaluator"], cwd=workdir, capture_output=True, text=True,
+                            timeout=300, env=env)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    for name in ("server", "agent", "evaluator", "visualiser"):
+        assert f"started {name}" in result.stdout
+    assert "server is healthy" in result.stdout
+    report = json.loads((workdir / "runs" / "compose-eval.json").read_text())
+    assert report["episodes"] == 20
+    assert (workdir / "runs" / "compose.rrd").stat().st_size > 0
