@@ -205,8 +205,7 @@ class Host:
         self.refused += 1
         log.warning("refused message from %s: %s", agent or "?", exc)
         self._errors.put(error_message(self.config.sim, exc.code, exc.reason, agent, tick))
-        self.stepper.report({"world": -1, "kind": "refused_command", "agent": agent,
-                             "code": exc.code, "reason": exc.reason, "tick": tick})
+        self.stepper.report_refusal(exc, agent, tick)
 
     def close(self) -> None:
         """Undeclare everything this host declared (the session stays open)."""

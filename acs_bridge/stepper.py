@@ -131,6 +131,11 @@ class Stepper:
         """Add a gateway event (refused command, timeout) to the next frame."""
         self._pending_events.append(event)
 
+    def report_refusal(self, exc: ProtocolError, agent: str | None, tick: int | None) -> None:
+        """Add a ``refused_command`` event for a refused message to the next frame."""
+        self.report({"world": -1, "kind": "refused_command", "agent": agent, "code": exc.code,
+                     "reason": exc.reason, "tick": tick})
+
     def reset(self, seed: int | None) -> Frame:
         """Reset the engine and return frame 0."""
         state = self.engine.reset(seed)
