@@ -85,7 +85,8 @@ class Host:
         self.timeouts = 0
         sim = config.sim
         self._queue: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
-        self._info = info_to_message(engine.info, sim, config.mode, config.command_timeout_s)
+        self._info = info_to_message(engine.info, sim, config.mode, config.command_timeout_s,
+                                     config.rate_hz, config.stale_ticks)
         self._session = session
         self._frames = session.declare_publisher(
             keys.frame(sim), congestion_control=zenoh.CongestionControl.BLOCK)
@@ -104,6 +105,8 @@ class Host:
         ]
         self._latest_bytes = b""
         self._commanded = False
+        self.steps = 0
+        """Steps taken since start-up, across resets."""
         self._deadline = 0.0
 
     # -- serving ---------------------------------------------------------------------------
@@ -116,7 +119,7 @@ class Host:
         period = 1.0 / cfg.rate_hz
         next_tick = time.monotonic() + period
         while not stop.is_set():
-            if cfg.max_ticks is not None and self.stepper.tick >= cfg.max_ticks:
+            if cfg.max_ticks is not None and self.steps >= cfg.max_ticks:
                 return
             if cfg.mode == "realtime":
                 wait = next_tick - time.monotonic()
@@ -147,6 +150,7 @@ class Host:
         return self._commanded or self.stepper.book.any_staged()
 
     def _step(self) -> None:
+        self.steps += 1
         self._publish(self.stepper.step_staged())
 
     def _publish(self, frame: Frame) -> None:
@@ -166,9 +170,9 @@ class Host:
         query: zenoh.Query = item
         try:
             if kind == "info":
-                query.reply(query.key_expr, self._info)
+                query.reply(keys.info(self.config.sim), self._info)
             elif kind == "latest":
-                query.reply(query.key_expr, self._latest_bytes)
+                query.reply(keys.latest(self.config.sim), self._latest_bytes)
             else:
                 self._on_reset(query)
         finally:
@@ -177,35 +181,45 @@ class Host:
     def _on_reset(self, query: zenoh.Query) -> None:
         payload = query.payload.to_bytes() if query.payload is not None else b""
         try:
-            seed = reset_seed_from_bytes(payload) if payload else None
-        except ProtocolError as exc:
-            self._refuse(exc, agent=None, tick=None)
-            query.reply_err(error_message(self.config.sim, exc.code, exc.reason, None, None))
+            if not payload:  # e.g. a wildcard query for acs/<sim>/** must not reset anything
+                raise ProtocolError("malformed", "a reset query needs a 'reset' message payload")
+            seed = reset_seed_from_bytes(payload)
+            frame = self.stepper.reset(seed)
+        except (ProtocolError, ValueError) as exc:
+            error = exc if isinstance(exc, ProtocolError) else ProtocolError("bad_value", str(exc))
+            self._refuse(error, agent=None, tick=None, kind="refused_reset")
+            query.reply_err(error_message(self.config.sim, error.code, error.reason, None, None))
             return
-        frame = self.stepper.reset(seed)
+        self._commanded = False  # back to waiting for agents, as after start-up
         self._publish(frame)
-        query.reply(query.key_expr, self._latest_bytes)
+        query.reply(keys.reset(self.config.sim), self._latest_bytes)
 
     def _on_command(self, key: str, payload: bytes) -> None:
         agent = key.rsplit("/", 1)[-1]
         tick = self.stepper.tick
+        command = None
         try:
-            command = command_from_bytes(payload, self.engine.info.n_worlds)
-            agent = command.agent
+            command = command_from_bytes(payload, self.engine.info.n_worlds, self.config.sim)
+            if command.agent != agent:
+                raise ProtocolError("unknown_agent", f"command on key cmd/{agent} says it is "
+                                    f"from agent {command.agent!r}")
             stale = self.config.stale_ticks if self.config.mode == "realtime" else 0
             unit = self.stepper.book.validate(command, tick, stale)
         except ProtocolError as exc:
-            self._refuse(exc, agent=agent, tick=tick)
+            self._refuse(exc, agent=agent, tick=tick,
+                         command_tick=None if command is None else command.tick)
             return
         self.stepper.book.stage(command, unit)
         self._commanded = True
 
-    def _refuse(self, exc: ProtocolError, agent: str | None, tick: int | None) -> None:
+    def _refuse(self, exc: ProtocolError, agent: str | None, tick: int | None,
+                kind: str = "refused_command", command_tick: int | None = None) -> None:
         """Report a refused message on the error key and in the next frame's events."""
         self.refused += 1
         log.warning("refused message from %s: %s", agent or "?", exc)
-        self._errors.put(error_message(self.config.sim, exc.code, exc.reason, agent, tick))
-        self.stepper.report_refusal(exc, agent, tick)
+        self._errors.put(error_message(self.config.sim, exc.code, exc.reason, agent, tick,
+                                       command_tick))
+        self.stepper.report_refusal(exc, agent, tick, kind)
 
     def close(self) -> None:
         """Undeclare everything this host declared (the session stays open)."""

@@ -58,7 +58,7 @@ class LocalBackend:
         try:
             seed = reset_seed_from_bytes(reset_request(seed))
         except ProtocolError as exc:
-            raise self._refused(exc, agent=None, tick=None) from None
+            raise self._refused(exc, agent=None, tick=None, kind="refused_reset") from None
         return self.stepper.reset(seed)
 
     def step(self, velocity: np.ndarray, direction: np.ndarray,
@@ -82,9 +82,10 @@ class LocalBackend:
         except ProtocolError as exc:
             raise self._refused(exc, agent=self.agent, tick=tick) from None
 
-    def _refused(self, exc: ProtocolError, agent: str | None, tick: int | None) -> GatewayError:
+    def _refused(self, exc: ProtocolError, agent: str | None, tick: int | None,
+                 kind: str = "refused_command") -> GatewayError:
         """Report a refusal in the next frame's events, as the host does; return the error."""
-        self.stepper.report_refusal(exc, agent, tick)
+        self.stepper.report_refusal(exc, agent, tick, kind)
         return GatewayError(exc.code, exc.reason)
 
     def close(self) -> None:

@@ -18,7 +18,8 @@ COMMAND_SOURCES = {"command": 0, "held": 1, "reset": 2}
 """Codes of ``applied.source``: how each UAV's applied command came about."""
 
 
-def info_to_message(info: EngineInfo, sim: str, mode: str, command_timeout_s: float) -> bytes:
+def info_to_message(info: EngineInfo, sim: str, mode: str, command_timeout_s: float,
+                    rate_hz: float, stale_ticks: int) -> bytes:
     """Encode an :class:`EngineInfo` as the ``info`` message of simulation ``sim``."""
     return encode("info", {
         "sim": sim,
@@ -26,6 +27,8 @@ def info_to_message(info: EngineInfo, sim: str, mode: str, command_timeout_s: fl
         "scenario": info.scenario,
         "mode": mode,
         "command_timeout_s": command_timeout_s,
+        "rate_hz": rate_hz,
+        "stale_ticks": stale_ticks,
         "agents": list(info.agents),
         "n_worlds": info.n_worlds,
         "n_radars": info.n_radars,
@@ -59,6 +62,10 @@ class RemoteInfo:
     """Lockstep: how long the server waits for missing commands before holding them."""
     engine: EngineInfo
     """What the engine said about itself."""
+    rate_hz: float = 0.0
+    """Real-time mode: ticks per second (informative in lockstep)."""
+    stale_ticks: int = 0
+    """Real-time mode: how many ticks late a command may be and still apply."""
 
 
 def info_from_message(payload: bytes) -> RemoteInfo:
@@ -77,14 +84,18 @@ def info_from_message(payload: bytes) -> RemoteInfo:
         dt=float(field(m, "dt", (int, float))),
         max_steps=field(m, "max_steps", int),
         origin=(float(origin["lat"]), float(origin["lon"]), float(origin["alt"])),
-        observation=tuple(ObservationField(**f) for f in obs["fields"]),
+        observation=tuple(ObservationField(name=f["name"], size=f["size"],
+                                           unit=f.get("unit", ""),
+                                           description=f.get("description", ""))
+                          for f in obs["fields"]),
         v_min=float(action["velocity"]["min"]),
         v_max=float(action["velocity"]["max"]),
         details=field(m, "details", dict),
     )
     return RemoteInfo(sim=field(m, "sim", str), mode=field(m, "mode", str),
                       command_timeout_s=float(field(m, "command_timeout_s", (int, float))),
-                      engine=engine)
+                      engine=engine, rate_hz=float(m.get("rate_hz", 0.0)),
+                      stale_ticks=int(m.get("stale_ticks", 0)))
 
 
 @dataclass
@@ -138,9 +149,9 @@ def frame_from_bytes(payload: bytes) -> Frame:
     return Frame(
         sim=field(m, "sim", str), tick=field(m, "tick", int),
         time_s=float(field(m, "time_s", (int, float))), state=state,
-        applied_velocity=None if applied is None else applied["velocity"],
-        applied_direction=None if applied is None else applied["direction"],
-        applied_source=None if applied is None else applied["source"])
+        applied_velocity=None if applied is None else field(applied, "velocity", np.ndarray),
+        applied_direction=None if applied is None else field(applied, "direction", np.ndarray),
+        applied_source=None if applied is None else field(applied, "source", np.ndarray))
 
 
 @dataclass(frozen=True)
@@ -166,9 +177,15 @@ class Command:
             "direction": np.asarray(self.direction, dtype=np.float32)})
 
 
-def command_from_bytes(payload: bytes, n_worlds: int) -> Command:
-    """Decode a ``command`` message and check its structure (not yet its values)."""
+def command_from_bytes(payload: bytes, n_worlds: int, sim: str | None = None) -> Command:
+    """Decode a ``command`` message and check its structure (not yet its values).
+
+    With ``sim`` given, a command addressed to another simulation is refused.
+    """
     m = decode(payload, "command")
+    if sim is not None and field(m, "sim", str) != sim:
+        raise ProtocolError("unknown_sim", f"command is for simulation {m['sim']!r}, this is "
+                            f"{sim!r}")
     uavs = field(m, "uavs", list)
     if not uavs or not all(isinstance(u, str) for u in uavs):
         raise ProtocolError("malformed", "field 'uavs' must be a non-empty list of UAV ids")
@@ -182,10 +199,10 @@ def command_from_bytes(payload: bytes, n_worlds: int) -> Command:
 
 
 def error_message(sim: str, code: str, reason: str, agent: str | None,
-                  tick: int | None) -> bytes:
-    """Encode an ``error`` message reporting a refused request."""
+                  tick: int | None, command_tick: int | None = None) -> bytes:
+    """Encode an ``error`` message: ``tick`` is the server's, ``command_tick`` the message's."""
     return encode("error", {"sim": sim, "code": code, "reason": reason, "agent": agent,
-                            "tick": tick})
+                            "tick": tick, "command_tick": command_tick})
 
 
 def error_from_bytes(payload: bytes) -> dict[str, Any]:

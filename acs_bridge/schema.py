@@ -66,7 +66,8 @@ def _from_wire(obj: dict) -> Any:
     if dtype is None:
         raise ProtocolError("bad_dtype", f"array dtype {obj['dtype']!r} is not one of {list(DTYPES)}")
     shape = obj["shape"]
-    if not isinstance(shape, list) or not all(isinstance(d, int) and d >= 0 for d in shape):
+    if not isinstance(shape, list) or not all(
+            type(d) is int and d >= 0 for d in shape):
         raise ProtocolError("malformed", f"array shape {shape!r} is not a list of sizes")
     data = obj["data"]
     if not isinstance(data, bytes | bytearray):
@@ -93,22 +94,36 @@ def decode(payload: bytes, expected_kind: str | None = None) -> dict[str, Any]:
         message = msgpack.unpackb(payload, object_hook=_from_wire, raw=False,
                                   strict_map_key=True)
     except ProtocolError:
+        _check_version(_unpack_plain(payload))  # another version's arrays may differ
         raise
     except Exception as exc:  # msgpack raises several unrelated types on garbage
         raise ProtocolError("malformed", f"payload is not valid msgpack ({exc})") from None
-    if not isinstance(message, dict):
-        raise ProtocolError("malformed", "a message must be a msgpack map")
-    version = message.get("protocol")
-    if version != PROTOCOL_VERSION:
-        raise ProtocolError("version",
-                            f"protocol version {version!r} is not supported (this side speaks "
-                            f"{PROTOCOL_VERSION})")
+    _check_version(message)
     kind = message.get("kind")
     if kind not in KINDS:
         raise ProtocolError("bad_kind", f"unknown message kind {kind!r}")
     if expected_kind is not None and kind != expected_kind:
         raise ProtocolError("bad_kind", f"expected a {expected_kind!r} message, got {kind!r}")
     return message
+
+
+def _unpack_plain(payload: bytes) -> Any:
+    """Unpack without turning blobs into arrays (used on the error path only)."""
+    try:
+        return msgpack.unpackb(payload, raw=False, strict_map_key=False)
+    except Exception:
+        return None
+
+
+def _check_version(message: Any) -> None:
+    """Raise unless ``message`` is a map whose ``protocol`` is exactly this version."""
+    if not isinstance(message, dict):
+        raise ProtocolError("malformed", "a message must be a msgpack map")
+    version = message.get("protocol")
+    if type(version) is not int or version != PROTOCOL_VERSION:
+        raise ProtocolError("version",
+                            f"protocol version {version!r} is not supported (this side speaks "
+                            f"{PROTOCOL_VERSION})")
 
 
 def field(message: Mapping[str, Any], name: str, types: type | tuple[type, ...]) -> Any:

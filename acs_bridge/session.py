@@ -46,7 +46,10 @@ def session_config(mode: str, listen: str | list[str] | None = None,
     config.insert_json5("scouting/multicast/enabled", json.dumps(multicast))
     if mode == "router" or listen is not None:
         config.insert_json5("listen/endpoints", json.dumps(_endpoints(listen, LISTEN_ENV)))
-    if mode == "client" or connect is not None or os.environ.get(CONNECT_ENV):
+    # a router joins other routers only when told so explicitly, never from the environment
+    # (a shared compose environment would otherwise make a server connect to itself)
+    if connect is not None or (mode != "router" and (mode == "client" or
+                                                      os.environ.get(CONNECT_ENV))):
         config.insert_json5("connect/endpoints", json.dumps(_endpoints(connect, CONNECT_ENV)))
     return config
 

@@ -66,6 +66,7 @@ class CommandBook:
         self._velocity = np.zeros((k, n))
         self._direction = np.zeros((k, n, 3))
         self._have = np.zeros(n, dtype=bool)
+        self._tick = np.zeros(n, dtype=np.int64)
 
     def validate(self, command: Command, tick: int, stale_ticks: int = 0) -> np.ndarray:
         """Check a command for ``tick`` (accepting up to ``stale_ticks`` late); return unit dirs."""
@@ -82,11 +83,15 @@ class CommandBook:
         return check_command_values(self.info, command.uavs, command.velocity, command.direction)
 
     def stage(self, command: Command, unit_direction: np.ndarray) -> None:
-        """Stage a validated command; a later command for the same UAV replaces it."""
-        cols = [self._column[u] for u in command.uavs]
-        self._velocity[:, cols] = command.velocity
-        self._direction[:, cols] = unit_direction
+        """Stage a validated command; a later one for the same UAV replaces it unless it
+        answers an older tick (a late real-time command never overrides a newer one)."""
+        cols = np.array([self._column[u] for u in command.uavs])
+        newer = ~self._have[cols] | (command.tick >= self._tick[cols])
+        cols, rows = cols[newer], np.flatnonzero(newer)
+        self._velocity[:, cols] = command.velocity[:, rows]
+        self._direction[:, cols] = unit_direction[:, rows]
         self._have[cols] = True
+        self._tick[cols] = command.tick
 
     def any_staged(self) -> bool:
         """Whether at least one UAV has a command for this tick."""
@@ -131,9 +136,10 @@ class Stepper:
         """Add a gateway event (refused command, timeout) to the next frame."""
         self._pending_events.append(event)
 
-    def report_refusal(self, exc: ProtocolError, agent: str | None, tick: int | None) -> None:
-        """Add a ``refused_command`` event for a refused message to the next frame."""
-        self.report({"world": -1, "kind": "refused_command", "agent": agent, "code": exc.code,
+    def report_refusal(self, exc: ProtocolError, agent: str | None, tick: int | None,
+                       kind: str = "refused_command") -> None:
+        """Add a ``refused_command`` (or ``refused_reset``) event to the next frame."""
+        self.report({"world": -1, "kind": kind, "agent": agent, "code": exc.code,
                      "reason": exc.reason, "tick": tick})
 
     def reset(self, seed: int | None) -> Frame:
@@ -141,7 +147,6 @@ class Stepper:
         state = self.engine.reset(seed)
         self.tick = 0
         self.book.clear()
-        self._pending_events.clear()
         self._hold_velocity, self._hold_direction = self.engine.hold_command()
         self.latest = Frame(self.sim, 0, 0.0, state, None, None, None)
         return self.latest

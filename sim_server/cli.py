@@ -29,6 +29,14 @@ def positive_int(text: str) -> int:
     return value
 
 
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer of at least 0."""
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {value}")
+    return value
+
+
 def positive_float(text: str) -> float:
     """argparse type: a finite number above 0."""
     value = float(text)
@@ -58,7 +66,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="real-time mode: ticks per second")
     p.add_argument("--command-timeout", type=positive_float, default=5.0,
                    help="lockstep: seconds to wait for missing commands before holding them")
-    p.add_argument("--seed", type=int, default=0, help="seed of the start-up reset")
+    p.add_argument("--stale-ticks", type=non_negative_int, default=2,
+                   help="real-time mode: how many ticks late a command may still apply")
+    p.add_argument("--seed", type=non_negative_int, default=0,
+                   help="seed of the start-up reset")
     p.add_argument("--max-ticks", type=positive_int, default=None,
                    help="exit after this many ticks")
     p.add_argument("--log-level", default="INFO",
@@ -73,8 +84,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = load_scenario(args.scenario, agents=args.agents)
         config = HostConfig(sim=args.sim, mode=args.mode, command_timeout_s=args.command_timeout,
-                            rate_hz=args.rate, seed=args.seed, max_ticks=args.max_ticks)
+                            rate_hz=args.rate, stale_ticks=args.stale_ticks, seed=args.seed,
+                            max_ticks=args.max_ticks)
         engine = AcsEngine(scenario, n_worlds=args.worlds)
+        engine.reset(args.seed)  # a scenario whose layouts cannot be drawn fails here, clearly
     except (ScenarioError, ValueError) as exc:
         print(f"acs-server: error: {exc}", file=sys.stderr)
         return 2

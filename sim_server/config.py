@@ -179,7 +179,11 @@ def _check(s: Scenario) -> None:
         (u.v_min <= u.v_initial <= u.v_max, "[uav] v_initial must be within [v_min, v_max]"),
         (u.accel_max > 0 and u.turn_rate_max_deg > 0, "[uav] accel_max and turn_rate_max_deg "
          "must be positive"),
-        (u.surveillance_range_m > 0 and u.collision_range_m >= 0, "[uav] ranges must be positive"),
+        (u.surveillance_range_m > 0, "[uav] surveillance_range_m must be positive"),
+        (u.collision_range_m >= 0, "[uav] collision_range_m must not be negative"),
+        (u.altitude_m > 0, "[uav] altitude_m must be positive"),
+        (s.target.min_start_distance_m >= 0, "[target] min_start_distance_m must not be "
+         "negative"),
         (0 <= s.radar.count <= 64, "[radar] count must be within [0, 64]"),
         (s.radar.detection_range_m > 0, "[radar] detection_range_m must be positive"),
         (0 <= s.target.count <= 64, "[target] count must be within [0, 64]"),
@@ -190,11 +194,14 @@ def _check(s: Scenario) -> None:
     for ok, message in rules:
         if not ok:
             raise ScenarioError(message)
-    for sub in (s.origin, s.area, u, s.radar, s.target, s.episode, s.reward):
+    for table in dataclasses.fields(s):
+        sub = getattr(s, table.name)
+        if not dataclasses.is_dataclass(sub):
+            continue
         for f in dataclasses.fields(sub):
             value = getattr(sub, f.name)
             if isinstance(value, float) and not math.isfinite(value):
-                raise ScenarioError(f"{f.name} must be finite, got {value}")
+                raise ScenarioError(f"[{table.name}] {f.name} must be finite, got {value}")
 
 
 def parse_scenario(table: dict[str, Any], source: str = "<table>") -> Scenario:

@@ -16,8 +16,8 @@ from sim_server.config import Scenario
 from sim_server.dynamics import FlightModel, KinematicFlight
 from sim_server.geodesy import LocalFrame
 from sim_server.observation import ObservationBuilder, observation_fields
-from sim_server.rewards import compute_rewards
-from sim_server.sensors import pairwise_distance, uav_contacts
+from sim_server.rewards import combine_rewards, nearest_unfound
+from sim_server.sensors import Geometry, relative_geometry, squared_range
 from sim_server.world import BatchedWorlds
 
 ENGINE_NAME = "acs-like"
@@ -44,6 +44,10 @@ class AcsEngine(Engine):
         n, r, t = u.count, scenario.radar.count, scenario.n_targets
         self.names = uav_names(n)
         self.observer = ObservationBuilder(n, r, t, u.v_max)
+        self._surveillance_d2 = squared_range(u.surveillance_range_m)
+        self._detection_d2 = squared_range(scenario.radar.detection_range_m)
+        self._collision_d2 = squared_range(u.collision_range_m)
+        self._diagonal = np.arange(n)
         self.info = EngineInfo(
             engine=ENGINE_NAME, scenario=scenario.name, agents=self.names, n_worlds=n_worlds,
             n_radars=r, n_targets=t, dt=scenario.episode.dt,
@@ -52,7 +56,9 @@ class AcsEngine(Engine):
             observation=observation_fields(n, r, t), v_min=u.v_min, v_max=u.v_max,
             details={
                 "area_size_m": scenario.area.size_m, "flight_altitude_m": u.altitude_m,
-                "accel_max": u.accel_max, "turn_rate_max_deg": u.turn_rate_max_deg,
+                "v_initial": u.v_initial, "accel_max": u.accel_max,
+                "turn_rate_max_deg": u.turn_rate_max_deg,
+                "min_start_distance_m": scenario.target.min_start_distance_m,
                 "surveillance_range_m": u.surveillance_range_m,
                 "collision_range_m": u.collision_range_m,
                 "detection_range_m": scenario.radar.detection_range_m,
@@ -66,7 +72,8 @@ class AcsEngine(Engine):
         w.reset_all(seed)
         k, n = w.pos.shape[:2]
         return self._result(np.zeros((k, n), np.float32), np.zeros(k, bool),
-                            np.zeros(k, bool), np.ones(k, bool), [])
+                            np.zeros(k, bool), np.ones(k, bool), [], w.velocity_xy(),
+                            self._geometry())
 
     def hold_command(self) -> tuple[np.ndarray, np.ndarray]:
         """Current speed and heading of every UAV, as a command."""
@@ -77,24 +84,34 @@ class AcsEngine(Engine):
         return w.speed.copy(), direction
 
     def step(self, velocity: np.ndarray, direction: np.ndarray) -> StepResult:
-        """Fly, sense and reward every live world; reset the worlds that ended last step."""
+        """Fly, sense and reward every live world; reset the worlds that ended last step.
+
+        The trigonometry of the new headings and the relative positions of all entities are
+        computed once and shared by the position update, sensing, rewards, observations and
+        truth; when no world resets, the per-world masking is skipped (it would be a no-op).
+        """
         w, s = self.worlds, self.scenario
         resetting = w.done.copy()
+        any_reset = bool(resetting.any())
         events: list[dict[str, Any]] = []
-        w.episode += resetting
-        w.reset_worlds(np.flatnonzero(resetting))
-        for world in np.flatnonzero(resetting):
-            events.append({"world": int(world), "kind": "reset", "episode": int(w.episode[world])})
+        if any_reset:
+            w.episode += resetting
+            worlds = np.flatnonzero(resetting)
+            w.reset_worlds(worlds)
+            events.extend({"world": int(world), "kind": "reset",
+                           "episode": int(w.episode[world])} for world in worlds)
         live = ~resetting
         speed, heading = self.flight.step(w.speed, w.heading, velocity, direction,
                                           s.episode.dt)
-        w.speed = np.where(live[:, None], speed, w.speed)
-        w.heading = np.where(live[:, None], heading, w.heading)
-        w.pos = w.pos + live[:, None, None] * w.velocity_xy() * s.episode.dt
+        w.speed = _keep_live(live, speed, w.speed, any_reset, (slice(None), None))
+        w.heading = _keep_live(live, heading, w.heading, any_reset, (slice(None), None))
+        vel = w.velocity_xy()
+        step = (live[:, None, None] * vel if any_reset else vel) * s.episode.dt
+        w.pos = w.pos + step
         w.episode_step += live
 
-        reward, events_of_step = self._sense_and_reward(live)
-        events.extend(events_of_step)
+        geometry = self._geometry()
+        reward = self._sense_and_reward(live, any_reset, geometry, events)
         terminated = live & w.found.all(axis=1)
         truncated = live & ~terminated & (w.episode_step >= s.episode.max_steps)
         w.done = terminated | truncated
@@ -104,49 +121,85 @@ class AcsEngine(Engine):
                            "steps": int(w.episode_step[world]),
                            "arrivals": int(w.found[world].sum()),
                            "detected_uavs": int(w.was_detected[world].sum())})
-        return self._result(reward, terminated, truncated, resetting, events)
+        return self._result(reward, terminated, truncated, resetting, events, vel, geometry)
 
-    def _sense_and_reward(self, live: np.ndarray) -> tuple[np.ndarray, list[dict[str, Any]]]:
-        """Update arrivals, detections and contacts of live worlds; return rewards and events."""
+    def _geometry(self) -> Geometry:
+        """Relative positions and squared distances of the current state."""
+        w = self.worlds
+        return relative_geometry(w.pos, w.radar_xy, w.target_xy)
+
+    def _sense_and_reward(self, live: np.ndarray, any_reset: bool, geometry: Geometry,
+                          events: list[dict[str, Any]]) -> np.ndarray:
+        """Update arrivals, detections and contacts of live worlds; return rewards.
+
+        Ranges are compared on squared distances against :func:`squared_range` bounds, which
+        gives exactly the booleans of comparing the rounded distances.
+        """
         w, s = self.worlds, self.scenario
-        events: list[dict[str, Any]] = []
-        d_target = pairwise_distance(w.pos, w.target_xy)
-        in_view = d_target <= s.uav.surveillance_range_m
-        new_found = in_view.any(axis=1) & ~w.found & live[:, None]
-        finder = np.argmin(d_target, axis=1)  # the closest UAV is credited
+        n, r = len(self.names), s.radar.count
+        d2_target = geometry.d2[:, :, n + r:]
+        arrivals_by_uav = self._arrivals(d2_target, live, events)
+        in_range = geometry.d2[:, :, n:n + r] <= self._detection_d2
+        detected = in_range.any(axis=2) & live[:, None]
+        fresh = detected & ~w.detected
+        if fresh.any():
+            for world, uav in np.argwhere(fresh):
+                events.append({"world": int(world), "kind": "detection", "uav": self.names[uav],
+                               "radar": int(np.argmax(in_range[world, uav]))})
+        w.detected = detected
+        w.was_detected |= detected
+
+        contacts = geometry.d2[:, :, :n] <= self._collision_d2
+        contacts[:, self._diagonal, self._diagonal] = False
+        contacts &= live[:, None, None]
+        fresh = np.triu(contacts & ~w.contacts, 1)
+        if fresh.any():
+            for world, i, j in np.argwhere(fresh):
+                events.append({"world": int(world), "kind": "collision", "uav": self.names[i],
+                               "other": self.names[j]})
+        w.contacts = contacts
+        reward = combine_rewards(s.reward, nearest_unfound(d2_target, w.found),
+                                 contacts.any(axis=2), detected, arrivals_by_uav)
+        return np.where(live[:, None], reward, np.float32(0.0)) if any_reset else reward
+
+    def _arrivals(self, d2_target: np.ndarray, live: np.ndarray,
+                  events: list[dict[str, Any]]) -> np.ndarray:
+        """Mark targets newly inside a live UAV's surveillance range; (K, N) arrivals per UAV.
+
+        Each arrival is credited to the closest UAV (first by index on a tie of the rounded
+        distances, as ``np.argmin`` over :func:`pairwise_distance` would).
+        """
+        w = self.worlds
         arrivals_by_uav = np.zeros(w.pos.shape[:2])
+        new_found = (d2_target <= self._surveillance_d2).any(axis=1) & ~w.found
+        new_found &= live[:, None]
+        if not new_found.any():
+            return arrivals_by_uav
         for world, target in np.argwhere(new_found):
-            uav = finder[world, target]
+            uav = int(np.argmin(np.sqrt(d2_target[world, :, target])))
             arrivals_by_uav[world, uav] += 1
             events.append({"world": int(world), "kind": "arrival", "uav": self.names[uav],
                            "target": int(target)})
         w.found |= new_found
         w.arrived |= arrivals_by_uav > 0
-
-        in_range = pairwise_distance(w.pos, w.radar_xy) <= s.radar.detection_range_m
-        detected = in_range.any(axis=2) & live[:, None]
-        for world, uav in np.argwhere(detected & ~w.detected):
-            events.append({"world": int(world), "kind": "detection", "uav": self.names[uav],
-                           "radar": int(np.argmax(in_range[world, uav]))})
-        w.detected = detected
-        w.was_detected |= detected
-
-        contacts = uav_contacts(w.pos, s.uav.collision_range_m) & live[:, None, None]
-        for world, i, j in np.argwhere(np.triu(contacts & ~w.contacts, 1)):
-            events.append({"world": int(world), "kind": "collision", "uav": self.names[i],
-                           "other": self.names[j]})
-        w.contacts = contacts
-        reward = compute_rewards(s.reward, d_target, w.found, contacts.any(axis=2), detected,
-                                 arrivals_by_uav)
-        return np.where(live[:, None], reward, np.float32(0.0)), events
+        return arrivals_by_uav
 
     def _result(self, reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
-                reset: np.ndarray, events: list[dict[str, Any]]) -> StepResult:
-        """Package the current state of all worlds."""
+                reset: np.ndarray, events: list[dict[str, Any]], vel: np.ndarray,
+                geometry: Geometry) -> StepResult:
+        """Package the current state of all worlds (``vel`` and ``geometry`` of that state)."""
         w = self.worlds
-        obs = self.observer.build(w.pos, w.velocity_xy(), w.radar_xy, w.target_xy, w.found)
+        obs = self.observer.from_geometry(w.pos, vel, geometry.rel, w.found)
         return StepResult(
             obs=obs, reward=reward, terminated=terminated, truncated=truncated,
             episode=w.episode.copy(), episode_step=w.episode_step.copy(), reset=reset,
-            uav=w.uav_truth(), radar=w.radar_truth,
+            uav=w.uav_truth(vel), radar=w.radar_truth,
             target={**w.target_truth, "found": w.found.copy()}, events=events)
+
+
+def _keep_live(live: np.ndarray, new: np.ndarray, old: np.ndarray, any_reset: bool,
+               index: tuple) -> np.ndarray:
+    """``new`` where the world is live, ``old`` where it is being reset."""
+    if not any_reset and new.dtype == old.dtype and new.shape == old.shape:
+        return new
+    return np.where(live[index], new, old)

@@ -1,7 +1,8 @@
 """Seeded random layouts of one world: radars, targets and UAV starts in ENU metres.
 
 Layouts keep the paper's assumptions: targets do not overlap (their surveillance discs are
-disjoint) and no target lies inside a radar's detection range. UAVs start outside every
+disjoint) and target and radar ranges do not overlap (a target's surveillance disc lies
+wholly outside every radar's detection range, so every target can be found undetected). UAVs start outside every
 radar's range, apart from each other, and at least ``min_start_distance_m`` from any target.
 Everything is drawn from the one ``np.random.Generator`` passed in.
 """
@@ -62,7 +63,7 @@ def generate_layout(s: Scenario, rng: np.random.Generator) -> Layout:
                     lambda p, placed: _far_from(p, placed, det))
     targets = _place(rng, s.n_targets, half * 0.9, "target",
                      lambda p, placed: _far_from(p, placed, 2 * surv)
-                     and _far_from(p, radars, det))
+                     and _far_from(p, radars, det + surv))
     uavs = _place(rng, s.uav.count, half, "UAV start",
                   lambda p, placed: _far_from(p, placed, 4 * s.uav.collision_range_m)
                   and _far_from(p, radars, det)

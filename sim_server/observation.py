@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from acs_bridge.engine import ObservationField
+from sim_server.sensors import relative_geometry
 
 KM = 1_000.0
 
@@ -41,6 +42,7 @@ class ObservationBuilder:
         self.v_max = v_max
         self.others = np.array([[j for j in range(n) if j != i] for i in range(n)],
                                dtype=np.intp).reshape(n, n - 1)
+        self._rows = np.arange(n)[:, None]
         sizes = [f.size for f in observation_fields(n, r, t)]
         self.slices = np.cumsum([0, *sizes])
         self.size = int(self.slices[-1])
@@ -48,14 +50,24 @@ class ObservationBuilder:
     def build(self, pos: np.ndarray, vel: np.ndarray, radar_xy: np.ndarray,
               target_xy: np.ndarray, found: np.ndarray) -> np.ndarray:
         """Observations from positions (K,N,2) m, velocities (K,N,2), radars, targets, flags."""
+        return self.from_geometry(pos, vel, relative_geometry(pos, radar_xy, target_xy).rel,
+                                  found)
+
+    def from_geometry(self, pos: np.ndarray, vel: np.ndarray, rel: np.ndarray,
+                      found: np.ndarray) -> np.ndarray:
+        """Observations from positions, velocities, the relative positions ``rel``
+        (K, N, N + R + T, 2) of :func:`~sim_server.sensors.relative_geometry`, and flags.
+
+        Every value is the float64 ``(other - own) / KM`` rounded once to float32, as in
+        :meth:`build`; only the order of the work differs (all differences come in one array).
+        """
         k, n, _ = pos.shape
         s = self.slices
         obs = np.empty((k, n, self.size), dtype=np.float32)
-        own = pos[:, :, None, :]
         obs[..., s[0]:s[1]] = vel / self.v_max
         obs[..., s[1]:s[2]] = pos / KM
-        obs[..., s[2]:s[3]] = ((pos[:, self.others] - own) / KM).reshape(k, n, -1)
-        obs[..., s[3]:s[4]] = ((radar_xy[:, None] - own) / KM).reshape(k, n, -1)
-        obs[..., s[4]:s[5]] = ((target_xy[:, None] - own) / KM).reshape(k, n, -1)
+        rel_km = rel / KM
+        obs[..., s[2]:s[3]] = rel_km[:, self._rows, self.others].reshape(k, n, -1)
+        obs[..., s[3]:s[5]] = rel_km[:, :, n:].reshape(k, n, -1)
         obs[..., s[5]:s[6]] = found[:, None, :]
         return obs

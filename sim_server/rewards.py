@@ -30,6 +30,26 @@ def compute_rewards(cfg: RewardConfig, uav_target_dist: np.ndarray, found: np.nd
         nearest = np.where(np.isfinite(nearest), nearest, 0.0)
     else:
         nearest = np.zeros((k, n))
+    return combine_rewards(cfg, nearest, colliding, detected, arrivals_by_uav)
+
+
+def nearest_unfound(uav_target_d2: np.ndarray, found: np.ndarray) -> np.ndarray:
+    """(K, N) distance, m, from each UAV to its nearest unfound target (0 when none is left).
+
+    Takes squared distances (K, N, T): the square root of the smallest square is the smallest
+    root (``np.sqrt`` is monotone and correctly rounded), so this equals the minimum taken by
+    :func:`compute_rewards` over rounded distances, with one root per UAV instead of per pair.
+    """
+    k, n, t = uav_target_d2.shape
+    if not t:
+        return np.zeros((k, n))
+    nearest = np.sqrt(np.where(found[:, None, :], np.inf, uav_target_d2).min(axis=2))
+    return np.where(np.isfinite(nearest), nearest, 0.0)
+
+
+def combine_rewards(cfg: RewardConfig, nearest: np.ndarray, colliding: np.ndarray,
+                    detected: np.ndarray, arrivals_by_uav: np.ndarray) -> np.ndarray:
+    """(K, N) float32 rewards from the nearest-unfound-target distance and per-UAV terms."""
     reward = (-nearest / cfg.distance_scale_m
               - cfg.collision_penalty * colliding
               - cfg.detection_penalty * detected

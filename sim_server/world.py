@@ -63,17 +63,26 @@ class BatchedWorlds:
         """Start a new episode in each of ``worlds``, each from its own generator.
 
         The static truth arrays are replaced, not written in place, so a state returned
-        earlier keeps showing the layout it was taken from.
+        earlier keeps showing the layout it was taken from. The geodesy of every reset
+        world's radars and targets is done in one batch (one PROJ call per kind).
         """
         if len(worlds) == 0:
             return
+        worlds = np.asarray(worlds, dtype=np.intp)
         self.radar_truth = {key: value.copy() for key, value in self.radar_truth.items()}
         self.target_truth = {key: value.copy() for key, value in self.target_truth.items()}
         for w in worlds:
             self._reset_world(int(w))
+        for truth in (self.radar_truth, self.target_truth):
+            ecef = self.frame.enu_to_ecef(truth["enu"][worlds])
+            truth["ecef"][worlds] = ecef
+            truth["lla"][worlds] = ecef_to_lla(ecef)
 
     def _reset_world(self, w: int) -> None:
-        """Start a new episode in world ``w`` (static truth arrays already detached)."""
+        """Start a new episode in world ``w`` (static truth arrays already detached).
+
+        Writes the radars' and targets' ENU truth; :meth:`reset_worlds` adds ECEF and lla.
+        """
         layout = generate_layout(self.scenario, self.rngs[w])
         self.pos[w] = layout.uav_xy
         self.heading[w] = layout.uav_heading
@@ -86,26 +95,33 @@ class BatchedWorlds:
         self.episode_step[w] = 0
         for truth, xy in ((self.radar_truth, layout.radar_xy),
                           (self.target_truth, layout.target_xy)):
-            enu = np.zeros((len(xy), 3))
-            enu[:, :2] = xy
-            truth["enu"][w] = enu
-            truth["ecef"][w] = self.frame.enu_to_ecef(enu)
-            truth["lla"][w] = self.frame.enu_to_lla(enu)
+            truth["enu"][w, :, :2] = xy
+            truth["enu"][w, :, 2] = 0.0
 
     def velocity_xy(self) -> np.ndarray:
         """(K, N, 2) east/north velocity, m/s."""
-        return self.speed[..., None] * np.stack([np.cos(self.heading), np.sin(self.heading)], -1)
+        heading = np.asarray(self.heading, dtype=np.float64)
+        vel = np.empty((*heading.shape, 2))
+        np.cos(heading, out=vel[..., 0])
+        np.sin(heading, out=vel[..., 1])
+        vel *= np.asarray(self.speed)[..., None]
+        return vel
 
-    def uav_truth(self) -> dict[str, np.ndarray]:
-        """UAV positions (ENU, lat/lon/alt, ECEF), velocity and status bits."""
+    def uav_truth(self, velocity: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """UAV positions (ENU, lat/lon/alt, ECEF), velocity and status bits.
+
+        ``velocity`` is :meth:`velocity_xy` when the caller already has it (saves the trig).
+        """
         k, n, _ = self.pos.shape
         enu = np.empty((k, n, 3))
         enu[..., :2] = self.pos
         enu[..., 2] = self.scenario.uav.altitude_m
         ecef = self.frame.enu_to_ecef(enu)
         vel = np.zeros((k, n, 3), dtype=np.float32)
-        vel[..., :2] = self.velocity_xy()
-        status = (STATUS_DETECTED * self.detected + STATUS_COLLIDING * self.contacts.any(-1)
-                  + STATUS_WAS_DETECTED * self.was_detected + STATUS_ARRIVED * self.arrived)
+        vel[..., :2] = self.velocity_xy() if velocity is None else velocity
+        status = self.detected.view(np.uint8) * np.uint8(STATUS_DETECTED)
+        status |= self.contacts.any(-1).view(np.uint8) * np.uint8(STATUS_COLLIDING)
+        status |= self.was_detected.view(np.uint8) * np.uint8(STATUS_WAS_DETECTED)
+        status |= self.arrived.view(np.uint8) * np.uint8(STATUS_ARRIVED)
         return {"enu": enu, "lla": ecef_to_lla(ecef), "ecef": ecef, "vel_enu": vel,
-                "status": status.astype(np.uint8)}
+                "status": status}

@@ -1,0 +1,296 @@
+"""A "foreign client" written from docs/protocol.md alone, against a real server process.
+
+The client part uses only ``zenoh``, ``msgpack`` and ``numpy`` (no ``acs_bridge``, no
+``sim_server``): if this test passes, the document is enough to write a client. Section
+numbers in the comments refer to docs/protocol.md. Every wait is a queue read with a
+deadline.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import queue
+import time
+from collections.abc import Callable
+from typing import Any
+
+import msgpack
+import numpy as np
+import pytest
+import zenoh
+
+SIM = "doc"
+AGENT = "doc_agent"
+K = 2  # worlds
+N = 3  # UAVs
+WAIT_S = 20.0
+
+# -- section 3: the encoding ----------------------------------------------------------------
+
+WIRE_DTYPES = {"float32": "<f4", "float64": "<f8", "int32": "<i4", "int64": "<i8",
+               "uint8": "|u1", "bool": "|b1"}
+
+
+def blob(array: np.ndarray, dtype: str) -> dict[str, Any]:
+    """A typed array: little-endian, C order, exactly dtype/shape/data (section 3.2)."""
+    data = np.ascontiguousarray(array, dtype=WIRE_DTYPES[dtype])
+    return {"dtype": dtype, "shape": list(data.shape), "data": data.tobytes()}
+
+
+def from_blob(obj: dict[str, Any]) -> Any:
+    """Msgpack object hook: every map with exactly dtype/shape/data is an array."""
+    if set(obj) != {"dtype", "shape", "data"}:
+        return obj
+    dtype = np.dtype(WIRE_DTYPES[obj["dtype"]])
+    assert len(obj["data"]) == math.prod(obj["shape"]) * dtype.itemsize  # byte-length rule
+    return np.frombuffer(obj["data"], dtype=dtype).reshape(obj["shape"])
+
+
+def pack(message: dict[str, Any]) -> bytes:
+    return msgpack.packb(message, use_bin_type=True)
+
+
+def unpack(payload: bytes, kind: str) -> dict[str, Any]:
+    message = msgpack.unpackb(payload, raw=False, object_hook=from_blob)
+    assert message["protocol"] == 1
+    assert message["kind"] == kind, message
+    return message
+
+
+def command(tick: int, velocity: np.ndarray, direction: np.ndarray,
+            uavs: list[str]) -> bytes:
+    """A command message (section 4.4)."""
+    return pack({"protocol": 1, "kind": "command", "sim": SIM, "agent": AGENT, "tick": tick,
+                 "uavs": uavs, "velocity": blob(velocity, "float32"),
+                 "direction": blob(direction, "float32")})
+
+
+# -- section 5: geodesy -----------------------------------------------------------------------
+
+A_WGS84 = 6378137.0
+F_WGS84 = 1 / 298.257223563
+E2 = F_WGS84 * (2 - F_WGS84)
+
+
+def lla_to_ecef(lla: np.ndarray) -> np.ndarray:
+    lat, lon, h = np.radians(lla[..., 0]), np.radians(lla[..., 1]), lla[..., 2]
+    n = A_WGS84 / np.sqrt(1 - E2 * np.sin(lat) ** 2)
+    return np.stack([(n + h) * np.cos(lat) * np.cos(lon), (n + h) * np.cos(lat) * np.sin(lon),
+                     (n * (1 - E2) + h) * np.sin(lat)], axis=-1)
+
+
+def enu_rotation(lat_deg: float, lon_deg: float) -> np.ndarray:
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    return np.array([
+        [-math.sin(lon), -math.sin(lat) * math.cos(lon), math.cos(lat) * math.cos(lon)],
+        [math.cos(lon), -math.sin(lat) * math.sin(lon), math.cos(lat) * math.sin(lon)],
+        [0.0, math.cos(lat), math.sin(lat)]])
+
+
+# -- section 1: transport ---------------------------------------------------------------------
+
+def client_config(endpoint: str) -> zenoh.Config:
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps("client"))
+    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return config
+
+
+def query(session: zenoh.Session, key: str, payload: bytes | None = None) -> tuple[bool, bytes]:
+    """One query; returns (ok, payload) of its single reply."""
+    replies = list(session.get(key, payload=payload, timeout=WAIT_S))
+    assert len(replies) == 1, f"{key}: {len(replies)} replies"
+    reply = replies[0]
+    if reply.ok is not None:
+        return True, reply.ok.payload.to_bytes()
+    return False, reply.err.payload.to_bytes()
+
+
+def take(q: queue.Queue, kind: str, accept: Callable[[dict], bool]) -> dict[str, Any]:
+    """The first message on ``q`` that ``accept`` takes, skipping others, with a deadline."""
+    deadline = time.monotonic() + WAIT_S
+    while True:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            pytest.fail(f"no matching {kind} message within {WAIT_S}s")
+        try:
+            message = unpack(q.get(timeout=remaining), kind)
+        except queue.Empty:
+            continue
+        if accept(message):
+            return message
+
+
+# -- checks of one frame against sections 4.3 and 5 -----------------------------------------
+
+def check_frame_layout(frame: dict[str, Any], info: dict[str, Any]) -> None:
+    k, n = info["n_worlds"], len(info["agents"])
+    r, t, d = info["n_radars"], info["n_targets"], info["observation"]["size"]
+    expected = {
+        ("obs",): ("float32", (k, n, d)), ("reward",): ("float32", (k, n)),
+        ("terminated",): ("bool", (k,)), ("truncated",): ("bool", (k,)),
+        ("episode",): ("int32", (k,)), ("episode_step",): ("int32", (k,)),
+        ("reset",): ("bool", (k,)),
+        ("uav", "enu"): ("float64", (k, n, 3)), ("uav", "lla"): ("float64", (k, n, 3)),
+        ("uav", "ecef"): ("float64", (k, n, 3)), ("uav", "vel_enu"): ("float32", (k, n, 3)),
+        ("uav", "status"): ("uint8", (k, n)),
+        ("radar", "enu"): ("float64", (k, r, 3)), ("radar", "range_m"): ("float32", (k, r)),
+        ("target", "enu"): ("float64", (k, t, 3)), ("target", "found"): ("bool", (k, t)),
+    }
+    for path, (dtype, shape) in expected.items():
+        value = frame
+        for key in path:
+            value = value[key]
+        assert value.dtype == np.dtype(WIRE_DTYPES[dtype]), path
+        assert value.shape == shape, path
+    assert frame["sim"] == SIM
+    assert isinstance(frame["events"], list)
+
+
+def check_geodesy(frame: dict[str, Any], info: dict[str, Any]) -> None:
+    origin = info["origin"]
+    ecef0 = lla_to_ecef(np.array([origin["lat"], origin["lon"], origin["alt"]]))
+    rot = enu_rotation(origin["lat"], origin["lon"])
+    for entity in ("uav", "radar", "target"):
+        state = frame[entity]
+        np.testing.assert_allclose(ecef0 + state["enu"] @ rot.T, state["ecef"], rtol=0,
+                                   atol=1e-3)
+        np.testing.assert_allclose(lla_to_ecef(state["lla"]), state["ecef"], rtol=0, atol=1e-3)
+    altitude = info["details"]["flight_altitude_m"]
+    assert np.all(frame["uav"]["enu"][..., 2] == altitude)
+    assert np.all(frame["radar"]["enu"][..., 2] == 0)
+    assert np.all(frame["target"]["enu"][..., 2] == 0)
+
+
+def check_observation(frame: dict[str, Any], info: dict[str, Any]) -> None:
+    """The built-in layout of docs/scenarios.md, read through info.observation."""
+    fields = info["observation"]["fields"]
+    assert sum(f["size"] for f in fields) == info["observation"]["size"]
+    offsets = np.cumsum([0] + [f["size"] for f in fields])
+    part = {f["name"]: frame["obs"][..., offsets[i]:offsets[i + 1]] for i, f in enumerate(fields)}
+    v_max = info["action"]["velocity"]["max"]
+    xy = frame["uav"]["enu"][..., :2]
+    np.testing.assert_allclose(part["self_vel"], frame["uav"]["vel_enu"][..., :2] / v_max,
+                               atol=1e-6)
+    np.testing.assert_allclose(part["self_pos"], xy / 1000.0, atol=1e-5)
+    targets = frame["target"]["enu"][..., :2]
+    rel = (targets[:, None, :, :] - xy[:, :, None, :]).reshape(*xy.shape[:2], -1)
+    np.testing.assert_allclose(part["target_rel"], rel / 1000.0, atol=1e-5)
+    np.testing.assert_array_equal(part["target_found"],
+                                  np.broadcast_to(frame["target"]["found"][:, None, :],
+                                                  part["target_found"].shape))
+
+
+# -- the test ---------------------------------------------------------------------------------
+
+def test_foreign_client_follows_the_protocol_document(endpoint, start_server):
+    start_server(endpoint, "--scenario", "wargame", "--agents", str(N), "--worlds", str(K),
+                 "--command-timeout", "60", sim=SIM)
+    frames: queue.Queue[bytes] = queue.Queue()
+    errors: queue.Queue[bytes] = queue.Queue()
+    with zenoh.open(client_config(endpoint)) as session:
+        # Section 10 step 1: declare before asking, callbacks only queue bytes.
+        session.declare_subscriber(f"acs/{SIM}/frame", lambda s: frames.put(s.payload.to_bytes()))
+        session.declare_subscriber(f"acs/{SIM}/error", lambda s: errors.put(s.payload.to_bytes()))
+        publisher = session.declare_publisher(f"acs/{SIM}/cmd/{AGENT}",
+                                              congestion_control=zenoh.CongestionControl.BLOCK)
+
+        # Section 4.1: info.
+        ok, payload = query(session, f"acs/{SIM}/info")
+        assert ok
+        info = unpack(payload, "info")
+        assert info["sim"] == SIM and info["mode"] == "lockstep"
+        assert info["scenario"] == "wargame"
+        assert info["n_worlds"] == K and info["n_radars"] == 4 and info["n_targets"] == N
+        uavs = info["agents"]
+        assert len(uavs) == N and len(set(uavs)) == N
+        v_min, v_max = info["action"]["velocity"]["min"], info["action"]["velocity"]["max"]
+        assert 0 < v_min < v_max and info["action"]["direction"]["frame"] == "ENU"
+        dt = info["dt"]
+
+        # Section 4.2 and 8: reset with a seed; frame 0 is the reply.
+        reset = pack({"protocol": 1, "kind": "reset", "seed": 7})
+        ok, first = query(session, f"acs/{SIM}/reset", reset)
+        assert ok
+        frame = unpack(first, "frame")
+        check_frame_layout(frame, info)
+        assert frame["tick"] == 0 and frame["time_s"] == 0.0
+        assert frame["applied"] is None and frame["events"] == []
+        assert frame["reset"].all() and not frame["terminated"].any()
+        assert (frame["episode"] == 0).all() and (frame["episode_step"] == 0).all()
+        assert (frame["reward"] == 0).all() and (frame["uav"]["status"] == 0).all()
+        check_geodesy(frame, info)
+        check_observation(frame, info)
+        # Section 7: the same seed gives the same bytes.
+        ok, again = query(session, f"acs/{SIM}/reset", reset)
+        assert ok and again == first
+
+        # Section 6.2: lockstep, a command for the tick of the latest frame.
+        rng = np.random.default_rng(0)
+        speed = frame["uav"]["vel_enu"][..., :2]
+        speed = np.hypot(speed[..., 0], speed[..., 1])
+        accel = info["details"]["accel_max"] * dt
+        for tick in range(3):
+            velocity = rng.uniform(v_min, v_max, size=(K, N)).astype(np.float32)
+            direction = rng.normal(size=(K, N, 3)).astype(np.float32)
+            publisher.put(command(tick, velocity, direction, uavs))
+            frame = take(frames, "frame", lambda f, t=tick: f["tick"] >= t + 1)
+            assert frame["tick"] == tick + 1
+            assert frame["time_s"] == pytest.approx((tick + 1) * dt)
+            check_frame_layout(frame, info)
+            check_geodesy(frame, info)
+            check_observation(frame, info)
+            applied = frame["applied"]
+            np.testing.assert_array_equal(applied["velocity"], velocity)
+            horizontal = direction.astype(np.float64)
+            horizontal[..., 2] = 0
+            horizontal /= np.linalg.norm(horizontal, axis=-1, keepdims=True)
+            np.testing.assert_allclose(applied["direction"], horizontal, atol=1e-6)
+            assert (applied["source"] == 0).all()
+            assert (frame["episode_step"] == tick + 1).all() and not frame["reset"].any()
+            new_speed = np.hypot(*np.moveaxis(frame["uav"]["vel_enu"][..., :2], -1, 0))
+            assert np.all(np.abs(new_speed - speed) <= accel + 1e-4)
+            assert np.all((new_speed >= v_min - 1e-4) & (new_speed <= v_max + 1e-4))
+            speed = new_speed
+        server_tick = frame["tick"]
+
+        # Section 9: a malformed message and one of another version are refused.
+        publisher.put(b"\x93\x01\x02")
+        error = take(errors, "error", lambda e: True)
+        assert error["code"] == "malformed" and error["agent"] == AGENT
+        assert error["tick"] == server_tick and error["sim"] == SIM
+        assert isinstance(error["reason"], str)
+        publisher.put(pack({"protocol": 2, "kind": "command", "sim": SIM, "agent": AGENT,
+                            "tick": server_tick}))
+        error = take(errors, "error", lambda e: True)
+        assert error["code"] == "version" and error["agent"] == AGENT
+        assert error["tick"] == server_tick
+
+        # The world did not move: latest is still the same tick.
+        ok, payload = query(session, f"acs/{SIM}/latest")
+        assert ok and unpack(payload, "frame")["tick"] == server_tick
+
+        # Section 8: a refused reset comes back as a reply-error carrying an error message.
+        ok, payload = query(session, f"acs/{SIM}/reset",
+                            pack({"protocol": 1, "kind": "reset", "seed": -1}))
+        assert not ok
+        error = unpack(payload, "error")
+        assert error["code"] == "bad_value" and error["agent"] is None and error["tick"] is None
+        take(errors, "error", lambda e: e["code"] == "bad_value")
+
+        # Section 4.6: the refusals are events of the next frame.
+        velocity = np.full((K, N), v_max, np.float32)
+        direction = np.tile(np.array([0.0, 1.0, 0.0], np.float32), (K, N, 1))
+        publisher.put(command(server_tick, velocity, direction, uavs))
+        frame = take(frames, "frame", lambda f: f["tick"] > server_tick)
+        assert frame["tick"] == server_tick + 1
+        refused = [e for e in frame["events"] if e["kind"] in ("refused_command",
+                                                                "refused_reset")]
+        assert [(e["kind"], e["code"]) for e in refused] == [
+            ("refused_command", "malformed"), ("refused_command", "version"),
+            ("refused_reset", "bad_value")]
+        assert all(e["world"] == -1 for e in refused)
+        assert [e["agent"] for e in refused] == [AGENT, AGENT, None]
+        assert errors.empty()
