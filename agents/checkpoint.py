@@ -1,0 +1,191 @@
+"""Checkpoints of a learner, written atomically, with their hyperparameters and engine facts.
+
+``save_checkpoint(path, learner, hparams, meta)`` writes two files:
+
+- ``path`` (e.g. ``runs/wargame/policy.pt``): a ``torch.save`` archive holding the format tag
+  and version, the architecture (algo, agents, observation and action sizes), the
+  hyperparameters, ``meta`` and the learner's full state (weights, targets, optimisers).
+  It is the authoritative file; loading needs nothing else.
+- ``path + ".json"`` (``policy.pt.json``): the same format, architecture, hyperparameters and
+  ``meta`` as JSON, plus the SHA-256 of the weights file, for people and tools without torch.
+
+Each file is written to a temporary file in the same directory, flushed and fsynced, then
+moved over the old one with ``os.replace`` (atomic on POSIX) and the directory fsynced, so a
+crash at any point leaves either the previous file or the new one, never a torn one. The
+weights go first: after a crash between the two, the sidecar may describe the previous
+weights (its ``sha256`` tells).
+
+``meta`` is JSON-like and says what the policy was trained against; :func:`meta_from_info`
+builds it from an ``EngineInfo`` (agent ids, observation layout, ``v_min``/``v_max``, ...)
+and :func:`check_compatible` compares it with the engine an agent is about to fly. A trainer
+may add its own keys (counters, wall time, command line).
+
+:func:`load_checkpoint` raises :class:`CheckpointError` with a clear message when the file is
+missing, truncated or corrupt, of another format or version, or does not fit its architecture.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from acs_bridge.engine import EngineInfo
+from agents.hparams import Hyperparameters
+from agents.maddpg import MADDPG, MARDPG, make_learner
+
+FORMAT = "acs-agents-checkpoint"
+"""Format tag inside every checkpoint and sidecar."""
+VERSION = 1
+"""Checkpoint format version this module writes and reads."""
+
+
+class CheckpointError(Exception):
+    """A checkpoint is missing, unreadable, or does not fit."""
+
+
+@dataclass
+class Checkpoint:
+    """A loaded checkpoint."""
+
+    learner: MADDPG | MARDPG
+    """The learner, weights, targets, optimisers and update count restored."""
+    hparams: Hyperparameters
+    """The hyperparameters it was trained with."""
+    meta: dict[str, Any]
+    """What it was trained against (see :func:`meta_from_info`) plus the trainer's keys."""
+    path: Path
+    """Where it was read from."""
+
+
+def sidecar_path(path: str | os.PathLike[str]) -> Path:
+    """The JSON sidecar next to checkpoint ``path``: ``path`` + ``.json``."""
+    p = Path(path)
+    return p.with_name(p.name + ".json")
+
+
+def meta_from_info(info: EngineInfo) -> dict[str, Any]:
+    """The engine facts a policy depends on, JSON-like, for a checkpoint's ``meta``."""
+    return {
+        "engine": info.engine, "scenario": info.scenario, "agents": list(info.agents),
+        "obs_size": info.obs_size, "v_min": info.v_min, "v_max": info.v_max,
+        "dt": info.dt, "max_steps": info.max_steps,
+        "observation": [{"name": f.name, "size": f.size, "unit": f.unit}
+                        for f in info.observation],
+    }
+
+
+def check_compatible(meta: dict[str, Any], info: EngineInfo) -> None:
+    """Raise :class:`CheckpointError` unless ``info`` matches the agent count, observation
+    layout (field names and sizes) and speed range recorded in ``meta``.
+
+    Agent ids, scenario and units are not compared: the same policy may fly renamed UAVs.
+    """
+    problems = []
+    agents = meta.get("agents")
+    if agents is None or len(agents) != info.n_agents:
+        problems.append(f"trained for {None if agents is None else len(agents)} agents, "
+                        f"engine has {info.n_agents}")
+    trained = [(f.get("name"), f.get("size")) for f in meta.get("observation", [])]
+    now = [(f.name, f.size) for f in info.observation]
+    if trained != now:
+        problems.append(f"observation layout differs: trained {trained}, engine {now}")
+    if (meta.get("v_min"), meta.get("v_max")) != (info.v_min, info.v_max):
+        problems.append(f"speed range differs: trained [{meta.get('v_min')}, "
+                        f"{meta.get('v_max')}] m/s, engine [{info.v_min}, {info.v_max}]")
+    if problems:
+        raise CheckpointError("checkpoint does not fit this engine: " + "; ".join(problems))
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a fsynced temporary file and ``os.replace``."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def _architecture(learner: MADDPG | MARDPG) -> dict[str, Any]:
+    return {"algo": learner.algo, "n_agents": learner.n_agents,
+            "obs_size": learner.obs_size, "action_size": learner.action_size}
+
+
+def save_checkpoint(path: str | os.PathLike[str], learner: MADDPG | MARDPG,
+                    hparams: Hyperparameters, meta: dict[str, Any]) -> Path:
+    """Write ``learner`` with ``hparams`` and ``meta`` to ``path`` atomically, plus the JSON
+    sidecar; returns the path. ``meta`` must be JSON-serialisable (checked first)."""
+    path = Path(path)
+    if hparams.algo != learner.algo:
+        raise ValueError(f"hparams.algo {hparams.algo!r} but learner is {learner.algo!r}")
+    header = {"format": FORMAT, "version": VERSION, "architecture": _architecture(learner),
+              "hparams": hparams.to_dict(), "meta": meta}
+    try:
+        json.dumps(header, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"checkpoint meta must be JSON-serialisable: {e}") from e
+    buffer = io.BytesIO()
+    torch.save({**header, "learner": learner.state_dict()}, buffer)
+    weights = buffer.getvalue()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _write_atomic(path, weights)
+    sidecar = {**header, "weights": path.name, "sha256": hashlib.sha256(weights).hexdigest()}
+    _write_atomic(sidecar_path(path), (json.dumps(sidecar, indent=2) + "\n").encode())
+    return path
+
+
+def _read(path: Path, map_location: str | torch.device) -> dict[str, Any]:
+    if not path.is_file():
+        raise CheckpointError(f"no checkpoint at {path}")
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as e:
+        raise CheckpointError(f"{path} is not a readable checkpoint (truncated or corrupt): "
+                              f"{type(e).__name__}: {e}") from e
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise CheckpointError(f"{path} is not an {FORMAT} file")
+    if payload.get("version") != VERSION:
+        raise CheckpointError(f"{path} has format version {payload.get('version')!r}; "
+                              f"this code reads version {VERSION}")
+    return payload
+
+
+def load_checkpoint(path: str | os.PathLike[str],
+                    map_location: str | torch.device = "cpu") -> Checkpoint:
+    """Read a checkpoint written by :func:`save_checkpoint` and rebuild its learner.
+
+    Raises :class:`CheckpointError` if the file is missing, truncated or corrupt, of another
+    format or version, or its hyperparameters or weights do not fit.
+    """
+    path = Path(path)
+    payload = _read(path, map_location)
+    try:
+        hparams = Hyperparameters.from_dict(payload["hparams"])
+        arch = payload["architecture"]
+        if arch["algo"] != hparams.algo:
+            raise ValueError(f"architecture algo {arch['algo']!r} vs hparams {hparams.algo!r}")
+        learner = make_learner(hparams, int(arch["n_agents"]), int(arch["obs_size"]),
+                               map_location)
+        learner.load_state_dict(payload["learner"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise CheckpointError(f"{path} does not fit this code: {e}") from e
+    return Checkpoint(learner=learner, hparams=hparams, meta=dict(payload["meta"]), path=path)

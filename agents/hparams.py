@@ -1,0 +1,143 @@
+"""Hyperparameters of MADDPG and fast-MARDPG: one frozen dataclass, saved with each checkpoint.
+
+Defaults follow section V of the paper where it gives a value (2 hidden layers of 64 ReLU units,
+an LSTM after the actor's input layer, Adam with learning rate 0.01, gamma 0.95, batch 1024);
+the rest (target smoothing, exploration, buffer, update schedule, recurrent windows) the paper
+leaves open and the field docs say where each value comes from. Build one from a JSON-like
+mapping with :meth:`Hyperparameters.from_dict`, which rejects unknown keys, and write it back
+with :meth:`Hyperparameters.to_dict`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+ALGOS = ("maddpg", "mardpg")
+"""Algorithm names: feed-forward MADDPG and fast-MARDPG (MADDPG with an LSTM actor)."""
+
+
+@dataclass(frozen=True)
+class Hyperparameters:
+    """Everything that shapes a learner; immutable, validated on construction."""
+
+    algo: str = "maddpg"
+    """``maddpg`` (feed-forward actors) or ``mardpg`` (fast-MARDPG: LSTM actors, Algorithm 1)."""
+    hidden: int = 64
+    """Units of each of the 2 hidden ReLU layers of actors and critics (paper: 64)."""
+    lstm_hidden: int = 64
+    """Size of the recurrent actor's LSTM state (h and c each); unused by ``maddpg``."""
+    lr_actor: float = 0.01
+    """Adam learning rate of the actors (paper: 0.01 for the networks, not split by role)."""
+    lr_critic: float = 0.01
+    """Adam learning rate of the critics (paper: 0.01)."""
+    gamma: float = 0.95
+    """Discount factor of the TD target, eq. (4) (paper: 0.95)."""
+    batch_size: int = 1024
+    """Training steps per update (paper: 1024): transitions for ``maddpg``; for ``mardpg``
+    ``batch_size // seq_len`` windows of ``seq_len`` loss-carrying steps, so that an update
+    costs about the same (see :attr:`samples_per_update`)."""
+    tau: float = 0.01
+    """Soft target update ``theta' <- tau theta + (1 - tau) theta'`` after every update
+    (Algorithm 1, line 29; 0.01 as in the original MADDPG code)."""
+    noise_std: float = 0.3
+    """Exploration: std of the Gaussian added to each action component (in [-1, 1] action
+    units, then clipped) at acting step 0. Independent Gaussian noise rather than an
+    Ornstein-Uhlenbeck process: with K worlds acting in lockstep it needs no per-world noise
+    state, and it explores as well as OU in DDPG-family methods (TD3 paper)."""
+    noise_std_final: float = 0.05
+    """Exploration std reached after ``noise_decay_steps`` and kept afterwards."""
+    noise_decay_steps: int = 100_000
+    """Acting steps (ticks) over which the std decays linearly to ``noise_std_final``."""
+    buffer_size: int = 200_000
+    """Replay capacity in transitions (all worlds together). A recurrent step also stores
+    two LSTM states, ~3 KB for 3 agents at ``lstm_hidden`` 64: 200k steps ~ 0.7 GB."""
+    warmup_steps: int = 2048
+    """Transitions to collect before the first update (the paper fills the buffer until
+    at least a batch is available)."""
+    update_every: int = 1
+    """Ticks (one frame of all K worlds) between update rounds; 1 updates online at every
+    tick, during the episode (the "fast" of fast-MARDPG)."""
+    updates_per_step: int = 1
+    """Gradient updates (each: every critic, every actor, target smoothing) per round."""
+    seq_len: int = 8
+    """``mardpg``: steps per training window that carry a loss (truncated BPTT length)."""
+    burn_in: int = 4
+    """``mardpg``: steps before each window, within the same episode, that only refresh the
+    stored (stale) LSTM state and carry no loss (R2D2-style); 0 trusts the stored state."""
+    grad_clip: float = 0.5
+    """Max global gradient norm per network and update (0.5 as in the original MADDPG code);
+    0 disables clipping."""
+    action_reg: float = 1e-3
+    """Weight of the mean squared pre-tanh actor output in the actor loss. The direction's
+    norm is free (only its angle reaches the engine), so without it the tanh drifts into
+    saturation, where directions stick to the diagonals and gradients vanish."""
+    seed: int = 0
+    """Seed of the network initialisation (and what a trainer should seed its Generators with)."""
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
+        positive = ("hidden", "lstm_hidden", "batch_size", "buffer_size", "update_every",
+                    "updates_per_step", "seq_len", "noise_decay_steps")
+        for name in positive:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("lr_actor", "lr_critic"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("noise_std", "noise_std_final", "warmup_steps", "burn_in", "grad_clip",
+                     "action_reg", "seed"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not 0 < self.gamma <= 1:
+            raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
+        if not 0 < self.tau <= 1:
+            raise ValueError(f"tau must be in (0, 1], got {self.tau}")
+
+    @property
+    def samples_per_update(self) -> int:
+        """What to pass to the replay's ``sample``: transitions (``maddpg``) or windows."""
+        if self.algo == "mardpg":
+            return max(1, self.batch_size // self.seq_len)
+        return self.batch_size
+
+    def exploration_std(self, step: int) -> float:
+        """Gaussian exploration std at acting step ``step`` (linear decay, then constant)."""
+        frac = max(step, 0) / self.noise_decay_steps
+        if frac >= 1.0:
+            return self.noise_std_final
+        return self.noise_std + frac * (self.noise_std_final - self.noise_std)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a plain JSON-serialisable dict."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> Hyperparameters:
+        """Build from a mapping; missing keys take defaults, unknown keys raise ``ValueError``.
+
+        Types are checked against the defaults: an int is accepted where a float is expected,
+        a bool is never accepted as a number.
+        """
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - set(fields))
+        if unknown:
+            raise ValueError(f"unknown hyperparameter(s) {unknown}; known: {sorted(fields)}")
+        clean: dict[str, Any] = {}
+        for name, value in values.items():
+            clean[name] = _coerce(name, value, type(fields[name].default))
+        return cls(**clean)
+
+
+def _coerce(name: str, value: Any, kind: type) -> Any:
+    """Check ``value`` against the field's type; widen int to float."""
+    ok = isinstance(value, kind) and not isinstance(value, bool)
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if not ok:
+        raise ValueError(f"hyperparameter {name!r} must be {kind.__name__}, "
+                         f"got {type(value).__name__} {value!r}")
+    return value
