@@ -15,8 +15,8 @@ import numpy as np
 
 from sim_server.config import Scenario, ScenarioError
 
-MAX_TRIES = 10_000
-"""Rejection-sampling draws per entity before the scenario is declared infeasible."""
+MAX_TRIES = 2_000
+"""Rejection-sampling draws per entity before the layout attempt is abandoned."""
 
 
 @dataclass(frozen=True)
@@ -49,13 +49,32 @@ def _place(rng: np.random.Generator, count: int, half: float, what: str,
                 placed = np.vstack([placed, p])
                 break
         else:
-            raise ScenarioError(f"cannot place {count} {what}s within {MAX_TRIES} draws: "
-                                "the area is too small for the ranges and counts asked")
+            raise ScenarioError(f"cannot place {count} {what}s within {MAX_TRIES} draws "
+                                f"({LAYOUT_TRIES} layouts tried): the area is too small for "
+                                "the ranges and counts asked")
     return placed
 
 
+LAYOUT_TRIES = 20
+"""Whole layouts drawn afresh (new radars first) before the scenario is declared infeasible."""
+
+
 def generate_layout(s: Scenario, rng: np.random.Generator) -> Layout:
-    """Draw one world's layout from ``rng``."""
+    """Draw one world's layout from ``rng``.
+
+    When an entity cannot be placed, the whole layout is drawn again (earlier radars or
+    targets may be what blocks it), up to :data:`LAYOUT_TRIES` times.
+    """
+    for _ in range(LAYOUT_TRIES - 1):
+        try:
+            return _draw_layout(s, rng)
+        except ScenarioError:
+            continue
+    return _draw_layout(s, rng)
+
+
+def _draw_layout(s: Scenario, rng: np.random.Generator) -> Layout:
+    """One attempt at a layout; raises :class:`ScenarioError` if an entity does not fit."""
     half = s.area.size_m / 2
     det = s.radar.detection_range_m
     surv = s.uav.surveillance_range_m
