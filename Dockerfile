@@ -1,6 +1,6 @@
 # One image for every service of compose.yaml: server, agent, evaluator, visualiser.
 FROM python:3.11-slim
-ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1 PYTHONUNBUFFERED=1 RERUN_ANALYTICS=0
+ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1 PYTHONUNBUFFERED=1
 WORKDIR /app
 # CPU torch first, pinned as in pyproject.toml, so nothing pulls a CUDA build.
 RUN pip install --index-url https://download.pytorch.org/whl/cpu "torch==2.13.0"

@@ -8,7 +8,6 @@ x-acs-service: &acs-service
   build: .
   environment:
     ACS_ZENOH_CONNECT: tcp/server:7447
-    RERUN_ANALYTICS: "0"
   volumes:
     - ./runs:/app/runs
 
@@ -17,8 +16,7 @@ services:
     <<: *acs-service
     command: ["acs-server", "--sim", "demo", "--scenario", "wargame", "--agents", "3",
               "--listen", "tcp/0.0.0.0:7447"]
-    environment:
-      RERUN_ANALYTICS: "0"
+    environment: {}
     ports:
       - "7447:7447"
     healthcheck:

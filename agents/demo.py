@@ -12,47 +12,16 @@ the evaluator to report ``--episodes`` episodes, prints its table, and stops eve
 from __future__ import annotations
 
 import argparse
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from acs_bridge.session import free_loopback_endpoint
 from agents.evaluator import READY_LINE
+from agents.procs import module, stop_all, wait_for_line
+from agents.viz.cli import READY_LINE as VIZ_READY_LINE
 
 SIM = "demo"
-
-
-def module(name: str, *args: str) -> list[str]:
-    """Command line running ``python -m name args`` with this interpreter."""
-    return [sys.executable, "-m", name, *args]
-
-
-def wait_for_line(proc: subprocess.Popen, line: str, timeout_s: float) -> None:
-    """Read ``proc``'s stdout until ``line`` appears; raise if it exits or time runs out."""
-    deadline = time.monotonic() + timeout_s
-    assert proc.stdout is not None
-    while time.monotonic() < deadline:
-        text = proc.stdout.readline()
-        if not text and proc.poll() is not None:
-            raise RuntimeError(f"{proc.args[2]} exited with code {proc.returncode}")
-        if text.strip() == line:
-            return
-    raise TimeoutError(f"{proc.args[2]} did not get ready within {timeout_s:g}s")
-
-
-def stop_all(procs: list[subprocess.Popen]) -> None:
-    """SIGTERM every process still running, then kill the ones that do not exit."""
-    for proc in reversed(procs):
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-    for proc in procs:
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -89,8 +58,11 @@ def main(argv: list[str] | None = None) -> int:
         procs.append(evaluator)
         wait_for_line(evaluator, READY_LINE, timeout_s=60)
         if not args.no_record:
-            procs.append(subprocess.Popen(module("agents.viz.cli", *common, "--save",
-                                                 str(recording))))
+            viz = subprocess.Popen(module("agents.viz.cli", "--sim", SIM, "--endpoint", endpoint,
+                                          "--save", str(recording)),
+                                   stdout=subprocess.PIPE, text=True)
+            procs.append(viz)
+            wait_for_line(viz, VIZ_READY_LINE, timeout_s=60)
         procs.append(subprocess.Popen(module("agents.act", *common, "--log-level", "WARNING")))
         out, _ = evaluator.communicate()
         print(out, end="")

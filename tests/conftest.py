@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -11,8 +10,9 @@ import pytest
 
 from acs_bridge.client import Client
 from acs_bridge.session import free_loopback_endpoint
+from agents.viz.analytics import disable_rerun_analytics
 
-os.environ.setdefault("RERUN_ANALYTICS", "0")
+disable_rerun_analytics()  # every test and every process it starts: analytics off
 
 
 @pytest.fixture

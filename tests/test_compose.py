@@ -66,7 +66,7 @@ def test_acs_up_runs_the_default_profile_until_the_evaluator_is_done(tmp_path: P
     workdir.mkdir()
     shutil.copy(COMPOSE, workdir / "compose.yaml")
     port = free_loopback_endpoint().rsplit(":", 1)[1]
-    env = {**os.environ, "RERUN_ANALYTICS": "0"}
+    env = dict(os.environ)
     result = subprocess.run([str(BIN / "acs-up"), "--port", f"7447={port}", "--until",
                              "evaluator"], cwd=workdir, capture_output=True, text=True,
                             timeout=300, env=env)

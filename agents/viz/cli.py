@@ -1,0 +1,152 @@
+"""``acs-viz``: draw a running simulation in Rerun, live or into a recording.
+
+    acs-viz --sim default                          # record to runs/default-<time>.rrd
+    acs-viz --save runs/battle.rrd --episodes 1    # one episode, then exit
+    acs-viz --connect                              # stream to a viewer (rerun) on this host
+    acs-viz --spawn --save runs/battle.rrd         # start a viewer, and also record
+
+The visualiser subscribes to the lossy ``monitor`` frames, so it never slows the server; it
+joins a running episode at the latest frame. Ctrl-C (SIGINT) or SIGTERM flushes and closes
+the recording, which stays complete and readable (``rerun rrd verify`` passes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import rerun as rr
+
+from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
+from agents.viz.analytics import disable_rerun_analytics
+from agents.viz.blueprint import build_blueprint
+from agents.viz.feed import DEFAULT_CAPACITY, FeedTimeoutError, MonitorFeed
+from agents.viz.logger import RerunLogger
+from agents.viz.recorder import BATCH_WINDOW_S, Recorder, follow, join
+
+log = logging.getLogger("acs.viz")
+
+READY_LINE = "acs-viz: recording"
+"""Printed on stdout once the visualiser has joined, so launchers can start the agent after it."""
+
+DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
+"""Where ``--connect`` streams to when no URL is given (a viewer started with ``rerun``)."""
+APPLICATION_ID = "acs-viz"
+"""Rerun application id of every recording (the viewer matches blueprints by it)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``acs-viz``."""
+    p = argparse.ArgumentParser(prog="acs-viz", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--sim", default=os.environ.get("ACS_SIM", "default"),
+                   help="simulation id to draw (env ACS_SIM)")
+    p.add_argument("--endpoint", default=None,
+                   help=f"Zenoh endpoint(s) of the server (env {CONNECT_ENV}; "
+                   f"default {DEFAULT_ENDPOINT})")
+    p.add_argument("--world", type=int, default=0, help="which of the K batched worlds to draw")
+    p.add_argument("--save", type=Path, default=None,
+                   help="write the recording to this .rrd file (default when no viewer is "
+                   "given: runs/<sim>-<date-time>.rrd)")
+    p.add_argument("--connect", nargs="?", const=DEFAULT_VIEWER_URL, default=None,
+                   metavar="URL", help="stream to a running Rerun viewer")
+    p.add_argument("--spawn", action="store_true", help="start a Rerun viewer and stream to it")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="exit after this many episodes of the world have ended")
+    p.add_argument("--idle-timeout", type=float, default=None,
+                   help="exit when no frame arrives for this many seconds (default: never)")
+    p.add_argument("--buffer", type=int, default=DEFAULT_CAPACITY,
+                   help="frames held while behind before the oldest are dropped")
+    p.add_argument("--batch-window", type=float, default=BATCH_WINDOW_S,
+                   help="seconds frames are gathered before being logged together (more: "
+                   "fewer, larger chunks; less: a livelier live view)")
+    p.add_argument("--nice", type=int, default=10,
+                   help="lower this process's CPU priority by this much (0: leave it)")
+    p.add_argument("--timeout", type=float, default=30.0,
+                   help="seconds to wait for the server to answer")
+    p.add_argument("--analytics", action="store_true",
+                   help="let Rerun collect its anonymous usage analytics (off by default)")
+    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING"))
+    return p
+
+
+def default_save_path(sim: str) -> Path:
+    """``runs/<sim>-<local date-time>.rrd``."""
+    return Path("runs") / f"{sim}-{time.strftime('%Y%m%d-%H%M%S')}.rrd"
+
+
+def open_recording(args: argparse.Namespace, feed: MonitorFeed) -> tuple[rr.RecordingStream,
+                                                                          Path | None]:
+    """A recording stream with its sinks (file and/or viewer) and the blueprint set."""
+    rec = rr.RecordingStream(APPLICATION_ID)
+    rec.set_log_time_enabled(False)  # only the simulation's timelines: tick and sim_time
+    rec.set_log_tick_enabled(False)
+    rec.send_recording_name(f"acs/{feed.sim} world {args.world}")
+    save = args.save
+    if save is None and args.connect is None and not args.spawn:
+        save = default_save_path(feed.sim)
+    sinks: list = []
+    if save is not None:
+        save.parent.mkdir(parents=True, exist_ok=True)
+        sinks.append(rr.FileSink(save))
+    if args.spawn:
+        rec.spawn(connect=False)
+    if args.connect is not None or args.spawn:
+        sinks.append(rr.GrpcSink(args.connect or DEFAULT_VIEWER_URL))
+    rec.set_sinks(*sinks, default_blueprint=build_blueprint(feed.info, args.world))
+    return rec, save
+
+
+def run(args: argparse.Namespace, stop: threading.Event) -> int:
+    """Connect, record until stopped, flush; return the exit status."""
+    try:
+        feed = MonitorFeed(args.sim, connect=args.endpoint, capacity=args.buffer,
+                           timeout_s=args.timeout)
+    except (FeedTimeoutError, RouterUnreachableError, ValueError) as exc:
+        print(f"acs-viz: error: {exc}", file=sys.stderr)
+        return 2
+    with feed:
+        n_worlds = feed.info.engine.n_worlds
+        if not 0 <= args.world < n_worlds:
+            print(f"acs-viz: error: --world {args.world} does not exist; acs/{args.sim} has "
+                  f"worlds 0..{n_worlds - 1}", file=sys.stderr)
+            return 2
+        rec, save = open_recording(args, feed)
+        recorder = Recorder(feed.info, RerunLogger(rec), world=args.world)
+        try:
+            tick = join(recorder, feed)
+            print(f"acs-viz: following acs/{feed.sim}/monitor, world {args.world}, from tick "
+                  f"{tick}; recording to {save or 'the viewer'}", file=sys.stderr, flush=True)
+            print(READY_LINE, flush=True)
+            stats = follow(recorder, feed, stop, episodes=args.episodes,
+                           window_s=args.batch_window, idle_timeout_s=args.idle_timeout)
+        finally:
+            recorder.close()
+    print(f"acs-viz: logged {stats.logged} frames in {stats.batches} batches up to tick "
+          f"{stats.last_tick}, {stats.dropped} dropped while behind; "
+          f"{'saved ' + str(save) if save else 'done'}", file=sys.stderr, flush=True)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-viz``."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    if not args.analytics:
+        disable_rerun_analytics()
+    if args.nice > 0:
+        os.nice(args.nice)  # before any thread starts, so Zenoh's and Rerun's inherit it
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return run(args, stop)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

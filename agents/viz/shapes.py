@@ -1,0 +1,52 @@
+"""Geometry the visualiser draws itself: rings, the area outline, the ground grid."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.viz.geo import EnuFrame
+
+RING_POINTS = 72
+"""Vertices of a drawn circle (the first is repeated at the end to close it)."""
+
+
+def ring(center_xy: np.ndarray, radius: float, z: float, points: int = RING_POINTS
+         ) -> np.ndarray:
+    """(points + 1, 3) closed circle of ``radius`` around ``center_xy`` at height ``z``."""
+    angle = np.linspace(0.0, 2.0 * np.pi, points + 1)
+    out = np.empty((points + 1, 3))
+    out[:, 0] = center_xy[0] + radius * np.cos(angle)
+    out[:, 1] = center_xy[1] + radius * np.sin(angle)
+    out[:, 2] = z
+    out[-1] = out[0]
+    return out
+
+
+def square(half: float, z: float) -> np.ndarray:
+    """(5, 3) closed square [-half, half]^2 at height ``z``."""
+    corners = [(-half, -half), (half, -half), (half, half), (-half, half), (-half, -half)]
+    return np.array([(x, y, z) for x, y in corners], dtype=np.float64)
+
+
+def ground_grid(frame: EnuFrame, half: float, lines: int = 11, samples: int = 41
+                ) -> list[np.ndarray]:
+    """Lines of constant latitude and of constant longitude on the ellipsoid, in ENU.
+
+    The grid covers the latitude/longitude box of the area [-half, half]^2 at the origin's
+    ellipsoidal height, so it shows the earth's curvature as it is in the local frame (the
+    surface falls below the tangent plane with distance from the origin).
+    """
+    corners = frame.enu_to_lla(square(half, 0.0)[:4])
+    lat = np.linspace(corners[:, 0].min(), corners[:, 0].max(), lines)
+    lon = np.linspace(corners[:, 1].min(), corners[:, 1].max(), lines)
+    lat_fine = np.linspace(lat[0], lat[-1], samples)
+    lon_fine = np.linspace(lon[0], lon[-1], samples)
+    height = frame.origin_lla[2]
+    strips = []
+    for value in lat:
+        lla = np.column_stack([np.full(samples, value), lon_fine, np.full(samples, height)])
+        strips.append(frame.lla_to_enu(lla))
+    for value in lon:
+        lla = np.column_stack([lat_fine, np.full(samples, value), np.full(samples, height)])
+        strips.append(frame.lla_to_enu(lla))
+    return strips

@@ -1,0 +1,96 @@
+"""How states and events look: colours, labels, text-log lines.
+
+UAV status travels as bits (``docs/protocol.md``): 1 detected by a radar now, 2 in collision
+now, 4 detected at some point this episode, 8 found a target this episode. A UAV's colour
+shows the most pressing of these, in the order of :data:`STATES`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+STATUS_DETECTED = 1
+"""Status bit: inside a radar's detection range now."""
+STATUS_COLLIDING = 2
+"""Status bit: in collision now."""
+STATUS_WAS_DETECTED = 4
+"""Status bit: detected at some point this episode."""
+STATUS_ARRIVED = 8
+"""Status bit: found at least one target this episode."""
+
+STATES: tuple[tuple[str, int, int], ...] = (
+    ("collided", STATUS_COLLIDING, 0xE0301EFF),
+    ("detected", STATUS_DETECTED, 0xFF8C00FF),
+    ("arrived", STATUS_ARRIVED, 0x2ECC40FF),
+    ("was detected", STATUS_WAS_DETECTED, 0xE6C619FF),
+)
+"""(label, status bit, RGBA colour), most pressing first; no bit set means searching."""
+SEARCHING_COLOUR = 0x3A8DFFFF
+"""RGBA colour of a UAV with no status bit set."""
+
+RADAR_COLOUR = 0x1F4EC8FF
+"""RGBA colour of radar stations."""
+RADAR_ZONE_COLOUR = 0x1F4EC840
+"""Translucent RGBA colour of a radar's detection zone."""
+TARGET_COLOUR = 0xC0392BFF
+"""RGBA colour of a target not yet found."""
+FOUND_COLOUR = 0x27AE60FF
+"""RGBA colour of a found target."""
+SURVEILLANCE_COLOUR = 0x3A8DFF80
+"""Translucent RGBA colour of a UAV's surveillance range."""
+AREA_COLOUR = 0x808080FF
+"""RGBA colour of the mission area outline."""
+
+EVENT_LEVELS = {
+    "arrival": "INFO", "detection": "WARN", "collision": "ERROR", "episode_end": "INFO",
+    "reset": "DEBUG", "refused_command": "ERROR", "refused_reset": "ERROR",
+    "command_timeout": "WARN",
+}
+"""Text-log level of each event kind; other kinds are INFO."""
+
+
+def state_of(status: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(...,) status bits -> (...,) RGBA uint32 colours and (...,) state names."""
+    status = np.asarray(status)
+    colours = np.full(status.shape, SEARCHING_COLOUR, dtype=np.uint32)
+    names = np.full(status.shape, "searching", dtype=object)
+    for name, bit, colour in reversed(STATES):
+        hit = (status & bit) != 0
+        colours[hit] = colour
+        names[hit] = name
+    return colours, names
+
+
+def target_colours(found: np.ndarray) -> np.ndarray:
+    """(...,) found flags -> (...,) RGBA uint32 colours."""
+    return np.where(np.asarray(found), FOUND_COLOUR, TARGET_COLOUR).astype(np.uint32)
+
+
+def event_text(event: dict[str, Any]) -> str:
+    """One text-log line for an event; it always starts with ``<kind>:``."""
+    kind = event.get("kind", "?")
+    if kind == "arrival":
+        detail = f"{event['uav']} found target {event['target']}"
+    elif kind == "detection":
+        detail = f"{event['uav']} detected by radar {event['radar']}"
+    elif kind == "collision":
+        detail = f"{event['uav']} collided with {event['other']}"
+    elif kind == "episode_end":
+        detail = (f"{event['reason']} after {event['steps']} steps, {event['arrivals']} "
+                  f"arrivals, {event['detected_uavs']} UAVs detected")
+    elif kind == "reset":
+        detail = f"episode {event['episode']} starts"
+    elif kind in ("refused_command", "refused_reset"):
+        detail = f"from {event.get('agent')}: {event.get('code')}: {event.get('reason')}"
+    elif kind == "command_timeout":
+        detail = f"no command from {event.get('uavs')}; holding their last command"
+    else:
+        detail = ", ".join(f"{k}={v}" for k, v in event.items() if k != "kind")
+    return f"{kind}: {detail}"
+
+
+def event_level(event: dict[str, Any]) -> str:
+    """Text-log level of an event."""
+    return EVENT_LEVELS.get(event.get("kind", ""), "INFO")
