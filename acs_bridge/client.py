@@ -6,7 +6,7 @@
             frame = client.step(velocity, direction)
 
 Frames arrive on a subscriber whose callback only queues bytes; decoding happens in the
-caller's thread. Every wait has a deadline and raises :class:`GatewayTimeout` when it passes.
+caller's thread. Every wait has a deadline and raises :class:`GatewayTimeoutError` when it passes.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ class GatewayError(RuntimeError):
         self.reason = reason
 
 
-class GatewayTimeout(TimeoutError):
+class GatewayTimeoutError(TimeoutError):
     """No answer from the server before the deadline."""
 
 
@@ -83,7 +83,7 @@ class Client:
                 error = error_from_bytes(reply.err.payload.to_bytes())
                 raise GatewayError(error["code"], error["reason"])
             if time.monotonic() >= deadline:
-                raise GatewayTimeout(f"no server answered {key} within {self.timeout_s:g}s")
+                raise GatewayTimeoutError(f"no server answered {key} within {self.timeout_s:g}s")
             time.sleep(0.05)  # not yet routed: the server may still be starting
 
     def fetch_latest(self) -> Frame:
@@ -130,7 +130,7 @@ class Client:
                                                                  deadline - time.monotonic())))
             except queue.Empty:
                 if time.monotonic() >= deadline:
-                    raise GatewayTimeout(f"no frame for tick {tick} within "
+                    raise GatewayTimeoutError(f"no frame for tick {tick} within "
                                          f"{self.timeout_s:g}s") from None
                 continue
             frame = frame_from_bytes(payload)

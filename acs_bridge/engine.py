@@ -93,7 +93,7 @@ class StepResult:
     reset: np.ndarray
     """(K,) bool: the world was reset to produce this state (commands were not applied)."""
     uav: dict[str, np.ndarray]
-    """UAV truth: ``enu``, ``lla``, ``ecef`` (K, N, 3) float64, ``vel_enu`` (K, N, 3), ``status``."""
+    """UAV truth: ``enu``, ``lla``, ``ecef`` (K, N, 3) float64, ``vel_enu``, ``status`` bits."""
     radar: dict[str, np.ndarray]
     """Radar truth: ``enu``, ``lla``, ``ecef`` (K, R, 3) float64, ``range_m`` (K, R)."""
     target: dict[str, np.ndarray]

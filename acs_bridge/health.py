@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from acs_bridge.client import Client, GatewayTimeout
+from acs_bridge.client import Client, GatewayTimeoutError
 from acs_bridge.session import RouterUnreachableError
 
 
@@ -23,7 +23,7 @@ def main(argv: list[str] | None = None) -> int:
         with Client(sim=args.sim, connect=args.connect, agent="health",
                     timeout_s=args.timeout) as client:
             info = client.info
-    except (GatewayTimeout, RouterUnreachableError, ValueError) as exc:
+    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
         print(f"unhealthy: {exc}", file=sys.stderr)
         return 1
     print(f"healthy: acs/{info.sim} serves {info.engine.scenario} "

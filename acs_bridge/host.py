@@ -16,6 +16,7 @@ to ``stale_ticks`` old are still accepted.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import queue
 import threading
@@ -125,10 +126,8 @@ class Host:
                 wait = next_tick - time.monotonic()
             else:
                 wait = self._deadline - time.monotonic() if self._waiting_on_time() else POLL_S
-            try:
+            with contextlib.suppress(queue.Empty):
                 self._handle(*self._queue.get(timeout=min(POLL_S, max(0.0, wait))))
-            except queue.Empty:
-                pass
             now = time.monotonic()
             if cfg.mode == "realtime":
                 if now >= next_tick:

@@ -44,7 +44,6 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from acs_bridge.client import Client
-from acs_bridge.local import LocalBackend
 from acs_bridge.messages import Frame, RemoteInfo
 from acs_bridge.stepper import MIN_HORIZONTAL_NORM
 

@@ -29,9 +29,8 @@ DTYPES: dict[str, np.dtype] = {
 """Array dtypes allowed on the wire, by their wire name."""
 
 _DTYPE_NAMES = {dtype: name for name, dtype in DTYPES.items()}
-_BLOB_KEYS = frozenset(("dtype", "shape", "data"))
 
-KINDS = ("info", "reset", "frame", "command", "error")
+KINDS = ("info", "reset", "frame", "command", "error", "weights")
 """Every message kind the protocol defines."""
 
 
@@ -44,40 +43,57 @@ class ProtocolError(ValueError):
         self.reason = reason
 
 
+_VIEW_MIN_BYTES = 4096
+"""Arrays of at least this many bytes are handed to msgpack as a buffer view, not a copy."""
+
+
 def _to_wire(value: Any) -> Any:
-    """Msgpack ``default`` hook: numpy arrays become typed blobs, numpy scalars plain values."""
+    """Msgpack ``default`` hook: numpy arrays become typed blobs, numpy scalars plain values.
+
+    Large arrays are packed straight from their memory (a ``memoryview``, which msgpack
+    writes as the same ``bin`` as the bytes of ``tobytes()``), saving a copy per array.
+    """
     if isinstance(value, np.ndarray):
-        name = _DTYPE_NAMES.get(value.dtype.newbyteorder("<") if value.dtype.byteorder == ">"
-                                else value.dtype)
+        dtype = value.dtype
+        name = _DTYPE_NAMES.get(dtype.newbyteorder("<") if dtype.byteorder == ">" else dtype)
         if name is None:
-            raise TypeError(f"dtype {value.dtype} cannot travel on the wire; use one of {list(DTYPES)}")
+            raise TypeError(f"dtype {value.dtype} cannot travel on the wire; "
+                            f"use one of {list(DTYPES)}")
         data = np.ascontiguousarray(value, dtype=DTYPES[name])
-        return {"dtype": name, "shape": list(data.shape), "data": data.tobytes()}
+        blob = memoryview(data) if data.nbytes >= _VIEW_MIN_BYTES else data.tobytes()
+        return {"dtype": name, "shape": list(data.shape), "data": blob}
     if isinstance(value, np.generic):
         return value.item()
     raise TypeError(f"{type(value).__name__} cannot be encoded")
 
 
 def _from_wire(obj: dict) -> Any:
-    """Msgpack ``object_hook``: typed blobs become read-only numpy arrays."""
-    if len(obj) != 3 or obj.keys() != _BLOB_KEYS:
+    """Msgpack ``object_hook``: typed blobs become read-only numpy arrays.
+
+    Called for every map of every message, so it is written for speed: explicit key tests
+    and a plain loop over the shape instead of set comparisons and generators.
+    """
+    if len(obj) != 3 or "data" not in obj or "shape" not in obj or "dtype" not in obj:
         return obj
     dtype = DTYPES.get(obj["dtype"])
     if dtype is None:
-        raise ProtocolError("bad_dtype", f"array dtype {obj['dtype']!r} is not one of {list(DTYPES)}")
+        raise ProtocolError("bad_dtype",
+                            f"array dtype {obj['dtype']!r} is not one of {list(DTYPES)}")
     shape = obj["shape"]
-    if not isinstance(shape, list) or not all(
-            type(d) is int and d >= 0 for d in shape):
+    if type(shape) is not list and not isinstance(shape, list):
         raise ProtocolError("malformed", f"array shape {shape!r} is not a list of sizes")
+    for size in shape:
+        if type(size) is not int or size < 0:
+            raise ProtocolError("malformed", f"array shape {shape!r} is not a list of sizes")
     data = obj["data"]
-    if not isinstance(data, bytes | bytearray):
+    if type(data) is not bytes and not isinstance(data, bytes | bytearray):
         raise ProtocolError("malformed", "array data is not a binary blob")
     expected = math.prod(shape) * dtype.itemsize
     if len(data) != expected:
         raise ProtocolError(
             "malformed", f"array of shape {shape} and dtype {obj['dtype']} needs {expected} bytes, "
             f"got {len(data)}")
-    return np.frombuffer(data, dtype=dtype).reshape(shape)
+    return np.ndarray(shape, dtype, data)  # a read-only view, as np.frombuffer(...).reshape
 
 
 def encode(kind: str, body: Mapping[str, Any]) -> bytes:
@@ -134,7 +150,8 @@ def field(message: Mapping[str, Any], name: str, types: type | tuple[type, ...])
     if isinstance(value, bool) and bool not in (types if isinstance(types, tuple) else (types,)):
         raise ProtocolError("malformed", f"field {name!r} must not be a boolean")
     if not isinstance(value, types):
-        expected = types.__name__ if isinstance(types, type) else "/".join(t.__name__ for t in types)
+        expected = (types.__name__ if isinstance(types, type)
+                    else "/".join(t.__name__ for t in types))
         raise ProtocolError("malformed",
                             f"field {name!r} must be {expected}, got {type(value).__name__}")
     return value
@@ -142,7 +159,7 @@ def field(message: Mapping[str, Any], name: str, types: type | tuple[type, ...])
 
 def array_field(message: Mapping[str, Any], name: str, shape: tuple[int, ...],
                 kinds: str = "f") -> np.ndarray:
-    """Return the array ``message[name]``, checked for ``shape`` and dtype kind (``f``, ``b``...)."""
+    """Return the array ``message[name]``, checked for ``shape`` and dtype kind (``f``, ``b``)."""
     value = field(message, name, np.ndarray)
     if value.dtype.kind not in kinds:
         raise ProtocolError("bad_dtype",

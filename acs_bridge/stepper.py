@@ -29,6 +29,32 @@ def check_command_values(info: EngineInfo, uavs: tuple[str, ...], velocity: np.n
     """
     velocity = np.asarray(velocity, dtype=np.float64)
     direction = np.asarray(direction, dtype=np.float64)
+    if not _plainly_valid(info, velocity, direction):
+        _raise_first_error(info, uavs, velocity, direction)
+    horizontal = np.hypot(direction[..., 0], direction[..., 1])
+    if horizontal.size and not horizontal.min() >= MIN_HORIZONTAL_NORM:
+        _raise_first_error(info, uavs, velocity, direction)
+    unit = np.zeros_like(direction)
+    np.divide(direction[..., 0], horizontal, out=unit[..., 0])
+    np.divide(direction[..., 1], horizontal, out=unit[..., 1])
+    return unit
+
+
+def _plainly_valid(info: EngineInfo, velocity: np.ndarray, direction: np.ndarray) -> bool:
+    """One cheap test that every value is in range (NaN and inf fail it); False if unsure.
+
+    The min/max comparisons are False for NaN and out of range for inf, so a True here
+    means none of the checks of :func:`_raise_first_error` before the horizontal one fires.
+    """
+    if not (velocity.size and direction.size):
+        return False
+    return bool(velocity.min() >= info.v_min and velocity.max() <= info.v_max
+                and np.abs(direction).max() <= MAX_DIRECTION_COMPONENT)
+
+
+def _raise_first_error(info: EngineInfo, uavs: tuple[str, ...], velocity: np.ndarray,
+                       direction: np.ndarray) -> None:
+    """Raise the :class:`ProtocolError` of the first failing check, in the documented order."""
     for name, values in (("velocity", velocity), ("direction", direction)):
         bad = ~np.isfinite(values)
         if bad.any():
@@ -50,10 +76,6 @@ def check_command_values(info: EngineInfo, uavs: tuple[str, ...], velocity: np.n
         world, col = np.argwhere(flat)[0]
         raise ProtocolError("bad_value", f"direction of {uavs[col]} in world {world} has no "
                             "horizontal part (a UAV flies at a fixed altitude)")
-    unit = np.zeros_like(direction)
-    unit[..., 0] = direction[..., 0] / horizontal
-    unit[..., 1] = direction[..., 1] / horizontal
-    return unit
 
 
 class CommandBook:
@@ -85,6 +107,13 @@ class CommandBook:
     def stage(self, command: Command, unit_direction: np.ndarray) -> None:
         """Stage a validated command; a later one for the same UAV replaces it unless it
         answers an older tick (a late real-time command never overrides a newer one)."""
+        if command.uavs == self.info.agents and not self._have.any():
+            # the usual lockstep case, one command for every UAV in order: plain copies
+            self._velocity[...] = command.velocity
+            self._direction[...] = unit_direction
+            self._have[:] = True
+            self._tick[:] = command.tick
+            return
         cols = np.array([self._column[u] for u in command.uavs])
         newer = ~self._have[cols] | (command.tick >= self._tick[cols])
         cols, rows = cols[newer], np.flatnonzero(newer)
@@ -108,6 +137,11 @@ class CommandBook:
     def take(self, hold_velocity: np.ndarray, hold_direction: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return (velocity, direction, source) for the step, holding missing UAVs; clear."""
+        if self._have.all():  # the usual case: nothing is held
+            velocity, direction = self._velocity.copy(), self._direction.copy()
+            source = np.full(velocity.shape, COMMAND_SOURCES["command"], dtype=np.uint8)
+            self.clear()
+            return velocity, direction, source
         velocity = np.where(self._have[None, :], self._velocity, hold_velocity)
         direction = np.where(self._have[None, :, None], self._direction, hold_direction)
         source = np.where(self._have, COMMAND_SOURCES["command"], COMMAND_SOURCES["held"])

@@ -16,7 +16,7 @@ import signal
 import sys
 import threading
 
-from acs_bridge.client import Client, GatewayError, GatewayTimeout
+from acs_bridge.client import Client, GatewayError, GatewayTimeoutError
 from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
 from agents.scripted import GreedyPolicy
 
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(sig, lambda *_: stop.set())
     try:
         client = Client(sim=args.sim, connect=args.connect, agent=args.agent)
-    except (GatewayTimeout, RouterUnreachableError, ValueError) as exc:
+    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
         print(f"acs-agent: error: {exc}", file=sys.stderr)
         return 2
     with client:

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from acs_bridge.client import Client, GatewayTimeout
+from acs_bridge.client import Client, GatewayTimeoutError
 from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
 from agents.metrics import EpisodeTracker, markdown_table, summarise
 
@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(sig, lambda *_: stop.set())
     try:
         client = Client(sim=args.sim, connect=args.connect, agent="evaluator")
-    except (GatewayTimeout, RouterUnreachableError, ValueError) as exc:
+    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
         print(f"acs-evaluator: error: {exc}", file=sys.stderr)
         return 2
     with client:

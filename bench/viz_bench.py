@@ -35,12 +35,13 @@ import rerun as rr
 
 from acs_bridge.client import Client
 from acs_bridge.messages import RemoteInfo
+from acs_bridge.session import free_loopback_endpoint
 from agents.viz.analytics import disable_rerun_analytics
 from agents.viz.feed import MonitorFeed
 from agents.viz.logger import RerunLogger
 from agents.viz.recorder import Recorder
 from bench.measure import AGENTS, SCENARIO, SEED, fixed_command
-from bench.procs import child, free_endpoint, run_for
+from bench.procs import child, run_for
 
 SIM = "vizbench"
 """Simulation id of the benchmark server."""
@@ -166,7 +167,7 @@ def logging_rate(info: RemoteInfo, payloads: list[bytes], batch: int, folder: Pa
 
 def measure(args: argparse.Namespace, folder: Path) -> dict[str, Any]:
     """Every figure of one run."""
-    endpoint = free_endpoint()
+    endpoint = free_loopback_endpoint()
     server = ["-m", "sim_server", "--listen", endpoint, "--sim", SIM, "--scenario", SCENARIO,
               "--agents", str(AGENTS), "--seed", str(SEED), "--log-level", "WARNING"]
     with child(server), Client(sim=SIM, connect=endpoint, agent="bench",

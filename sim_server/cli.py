@@ -17,6 +17,7 @@ from acs_bridge.host import Host, HostConfig
 from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
 from sim_server.config import ScenarioError, load_scenario
 from sim_server.engine import AcsEngine
+from sim_server.tuning import LARGE_BATCH_UAVS, keep_freed_memory
 
 log = logging.getLogger("acs.server")
 
@@ -86,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         config = HostConfig(sim=args.sim, mode=args.mode, command_timeout_s=args.command_timeout,
                             rate_hz=args.rate, stale_ticks=args.stale_ticks, seed=args.seed,
                             max_ticks=args.max_ticks)
+        if args.worlds * scenario.uav.count >= LARGE_BATCH_UAVS:
+            keep_freed_memory()
         engine = AcsEngine(scenario, n_worlds=args.worlds)
         engine.reset(args.seed)  # a scenario whose layouts cannot be drawn fails here, clearly
     except (ScenarioError, ValueError) as exc:

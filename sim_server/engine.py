@@ -17,11 +17,10 @@ from sim_server.dynamics import FlightModel, KinematicFlight
 from sim_server.geodesy import LocalFrame
 from sim_server.observation import ObservationBuilder, observation_fields
 from sim_server.rewards import combine_rewards, nearest_unfound
-from sim_server.sensors import Geometry, relative_geometry, squared_range
-from sim_server.world import BatchedWorlds
+from sim_server.sensors import Geometry, Scratch, fold, relative_geometry, squared_range
+from sim_server.world import BatchedWorlds, UavGeodesy
 
 ENGINE_NAME = "acs-like"
-
 
 def uav_names(n: int) -> tuple[str, ...]:
     """The UAV ids of a scenario with ``n`` UAVs."""
@@ -44,10 +43,12 @@ class AcsEngine(Engine):
         n, r, t = u.count, scenario.radar.count, scenario.n_targets
         self.names = uav_names(n)
         self.observer = ObservationBuilder(n, r, t, u.v_max)
-        self._surveillance_d2 = squared_range(u.surveillance_range_m)
-        self._detection_d2 = squared_range(scenario.radar.detection_range_m)
-        self._collision_d2 = squared_range(u.collision_range_m)
+        self._range_d2 = np.array(  # squared range of each entity column (UAVs, radars, targets)
+            [squared_range(u.collision_range_m)] * n
+            + [squared_range(scenario.radar.detection_range_m)] * r
+            + [squared_range(u.surveillance_range_m)] * t)
         self._diagonal = np.arange(n)
+        self._scratch = Scratch()
         self.info = EngineInfo(
             engine=ENGINE_NAME, scenario=scenario.name, agents=self.names, n_worlds=n_worlds,
             n_radars=r, n_targets=t, dt=scenario.episode.dt,
@@ -109,10 +110,11 @@ class AcsEngine(Engine):
         step = (live[:, None, None] * vel if any_reset else vel) * s.episode.dt
         w.pos = w.pos + step
         w.episode_step += live
+        geodesy = w.uav_geodesy_async()  # overlaps with sensing on large batches
 
         geometry = self._geometry()
         reward = self._sense_and_reward(live, any_reset, geometry, events)
-        terminated = live & w.found.all(axis=1)
+        terminated = live & fold(np.logical_and, w.found, 1)
         truncated = live & ~terminated & (w.episode_step >= s.episode.max_steps)
         w.done = terminated | truncated
         for world in np.flatnonzero(w.done):
@@ -121,26 +123,32 @@ class AcsEngine(Engine):
                            "steps": int(w.episode_step[world]),
                            "arrivals": int(w.found[world].sum()),
                            "detected_uavs": int(w.was_detected[world].sum())})
-        return self._result(reward, terminated, truncated, resetting, events, vel, geometry)
+        return self._result(reward, terminated, truncated, resetting, events, vel, geometry,
+                            geodesy())
 
     def _geometry(self) -> Geometry:
         """Relative positions and squared distances of the current state."""
         w = self.worlds
-        return relative_geometry(w.pos, w.radar_xy, w.target_xy)
+        return relative_geometry(w.pos, w.radar_xy, w.target_xy, self._scratch)
 
     def _sense_and_reward(self, live: np.ndarray, any_reset: bool, geometry: Geometry,
                           events: list[dict[str, Any]]) -> np.ndarray:
         """Update arrivals, detections and contacts of live worlds; return rewards.
 
         Ranges are compared on squared distances against :func:`squared_range` bounds, which
-        gives exactly the booleans of comparing the rounded distances.
+        gives exactly the booleans of comparing the rounded distances; all three ranges are
+        compared in one go (one bound per entity column).
         """
         w, s = self.worlds, self.scenario
         n, r = len(self.names), s.radar.count
+        within = geometry.d2 <= self._range_d2
+        within[:, self._diagonal, self._diagonal] = False  # no UAV is in contact with itself
+        if any_reset:
+            within &= live[:, None, None]
         d2_target = geometry.d2[:, :, n + r:]
-        arrivals_by_uav = self._arrivals(d2_target, live, events)
-        in_range = geometry.d2[:, :, n:n + r] <= self._detection_d2
-        detected = in_range.any(axis=2) & live[:, None]
+        arrivals_by_uav = self._arrivals(d2_target, within[:, :, n + r:], events)
+        in_range = within[:, :, n:n + r]
+        detected = fold(np.logical_or, in_range, 2)
         fresh = detected & ~w.detected
         if fresh.any():
             for world, uav in np.argwhere(fresh):
@@ -149,30 +157,28 @@ class AcsEngine(Engine):
         w.detected = detected
         w.was_detected |= detected
 
-        contacts = geometry.d2[:, :, :n] <= self._collision_d2
-        contacts[:, self._diagonal, self._diagonal] = False
-        contacts &= live[:, None, None]
-        fresh = np.triu(contacts & ~w.contacts, 1)
+        contacts = np.ascontiguousarray(within[:, :, :n])
+        fresh = contacts & ~w.contacts
         if fresh.any():
-            for world, i, j in np.argwhere(fresh):
+            for world, i, j in np.argwhere(np.triu(fresh, 1)):
                 events.append({"world": int(world), "kind": "collision", "uav": self.names[i],
                                "other": self.names[j]})
         w.contacts = contacts
         reward = combine_rewards(s.reward, nearest_unfound(d2_target, w.found),
-                                 contacts.any(axis=2), detected, arrivals_by_uav)
+                                 fold(np.logical_or, contacts, 2), detected, arrivals_by_uav)
         return np.where(live[:, None], reward, np.float32(0.0)) if any_reset else reward
 
-    def _arrivals(self, d2_target: np.ndarray, live: np.ndarray,
+    def _arrivals(self, d2_target: np.ndarray, in_view: np.ndarray,
                   events: list[dict[str, Any]]) -> np.ndarray:
-        """Mark targets newly inside a live UAV's surveillance range; (K, N) arrivals per UAV.
+        """Mark targets newly in view of a UAV (``in_view``: (K, N, T), live worlds only);
+        return (K, N) arrivals per UAV.
 
         Each arrival is credited to the closest UAV (first by index on a tie of the rounded
         distances, as ``np.argmin`` over :func:`pairwise_distance` would).
         """
         w = self.worlds
         arrivals_by_uav = np.zeros(w.pos.shape[:2])
-        new_found = (d2_target <= self._surveillance_d2).any(axis=1) & ~w.found
-        new_found &= live[:, None]
+        new_found = fold(np.logical_or, in_view, 1) & ~w.found
         if not new_found.any():
             return arrivals_by_uav
         for world, target in np.argwhere(new_found):
@@ -186,14 +192,14 @@ class AcsEngine(Engine):
 
     def _result(self, reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
                 reset: np.ndarray, events: list[dict[str, Any]], vel: np.ndarray,
-                geometry: Geometry) -> StepResult:
-        """Package the current state of all worlds (``vel`` and ``geometry`` of that state)."""
+                geometry: Geometry, geodesy: UavGeodesy | None = None) -> StepResult:
+        """Package the current state of all worlds (``vel``, ``geometry``, ``geodesy`` of it)."""
         w = self.worlds
         obs = self.observer.from_geometry(w.pos, vel, geometry.rel, w.found)
         return StepResult(
             obs=obs, reward=reward, terminated=terminated, truncated=truncated,
             episode=w.episode.copy(), episode_step=w.episode_step.copy(), reset=reset,
-            uav=w.uav_truth(vel), radar=w.radar_truth,
+            uav=w.uav_truth(vel, geodesy), radar=w.radar_truth,
             target={**w.target_truth, "found": w.found.copy()}, events=events)
 
 

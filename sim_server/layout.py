@@ -2,8 +2,9 @@
 
 Layouts keep the paper's assumptions: targets do not overlap (their surveillance discs are
 disjoint) and target and radar ranges do not overlap (a target's surveillance disc lies
-wholly outside every radar's detection range, so every target can be found undetected). UAVs start outside every
-radar's range, apart from each other, and at least ``min_start_distance_m`` from any target.
+wholly outside every radar's detection range, so every target can be found undetected).
+UAVs start outside every radar's range, apart from each other, and at least
+``min_start_distance_m`` from any target.
 Everything is drawn from the one ``np.random.Generator`` passed in.
 """
 

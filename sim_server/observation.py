@@ -42,7 +42,8 @@ class ObservationBuilder:
         self.v_max = v_max
         self.others = np.array([[j for j in range(n) if j != i] for i in range(n)],
                                dtype=np.intp).reshape(n, n - 1)
-        self._rows = np.arange(n)[:, None]
+        m = n + r + t
+        self._others_flat = (np.arange(n)[:, None] * m + self.others).ravel()
         sizes = [f.size for f in observation_fields(n, r, t)]
         self.slices = np.cumsum([0, *sizes])
         self.size = int(self.slices[-1])
@@ -50,8 +51,25 @@ class ObservationBuilder:
     def build(self, pos: np.ndarray, vel: np.ndarray, radar_xy: np.ndarray,
               target_xy: np.ndarray, found: np.ndarray) -> np.ndarray:
         """Observations from positions (K,N,2) m, velocities (K,N,2), radars, targets, flags."""
+        if not all(a.dtype == np.float64 for a in (pos, radar_xy, target_xy)):
+            return self._build_direct(pos, vel, radar_xy, target_xy, found)
         return self.from_geometry(pos, vel, relative_geometry(pos, radar_xy, target_xy).rel,
                                   found)
+
+    def _build_direct(self, pos: np.ndarray, vel: np.ndarray, radar_xy: np.ndarray,
+                      target_xy: np.ndarray, found: np.ndarray) -> np.ndarray:
+        """:meth:`build` for positions that are not float64 (differences in their own dtype)."""
+        k, n, _ = pos.shape
+        s = self.slices
+        obs = np.empty((k, n, self.size), dtype=np.float32)
+        own = pos[:, :, None, :]
+        obs[..., s[0]:s[1]] = vel / self.v_max
+        obs[..., s[1]:s[2]] = pos / KM
+        obs[..., s[2]:s[3]] = ((pos[:, self.others] - own) / KM).reshape(k, n, -1)
+        obs[..., s[3]:s[4]] = ((radar_xy[:, None] - own) / KM).reshape(k, n, -1)
+        obs[..., s[4]:s[5]] = ((target_xy[:, None] - own) / KM).reshape(k, n, -1)
+        obs[..., s[5]:s[6]] = found[:, None, :]
+        return obs
 
     def from_geometry(self, pos: np.ndarray, vel: np.ndarray, rel: np.ndarray,
                       found: np.ndarray) -> np.ndarray:
@@ -64,10 +82,15 @@ class ObservationBuilder:
         k, n, _ = pos.shape
         s = self.slices
         obs = np.empty((k, n, self.size), dtype=np.float32)
-        obs[..., s[0]:s[1]] = vel / self.v_max
-        obs[..., s[1]:s[2]] = pos / KM
-        rel_km = rel / KM
-        obs[..., s[2]:s[3]] = rel_km[:, self._rows, self.others].reshape(k, n, -1)
-        obs[..., s[3]:s[5]] = rel_km[:, :, n:].reshape(k, n, -1)
+        _divide_into(obs[..., s[0]:s[1]], vel, self.v_max)
+        _divide_into(obs[..., s[1]:s[2]], pos, KM)
+        others = np.take(rel.reshape(k, -1, 2), self._others_flat, axis=1)
+        _divide_into(obs[..., s[2]:s[3]], others.reshape(k, n, -1), KM)
+        _divide_into(obs[..., s[3]:s[5]], rel[:, :, n:].reshape(k, n, -1), KM)
         obs[..., s[5]:s[6]] = found[:, None, :]
         return obs
+
+
+def _divide_into(out: np.ndarray, values: np.ndarray, divisor: float) -> None:
+    """``out[...] = values / divisor``: divided in float64, then rounded once to ``out``'s dtype."""
+    np.divide(values, divisor, out=out, dtype=np.float64, casting="unsafe")

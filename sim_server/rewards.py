@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim_server.config import RewardConfig
+from sim_server.sensors import fold
 
 
 def compute_rewards(cfg: RewardConfig, uav_target_dist: np.ndarray, found: np.ndarray,
@@ -43,7 +44,8 @@ def nearest_unfound(uav_target_d2: np.ndarray, found: np.ndarray) -> np.ndarray:
     k, n, t = uav_target_d2.shape
     if not t:
         return np.zeros((k, n))
-    nearest = np.sqrt(np.where(found[:, None, :], np.inf, uav_target_d2).min(axis=2))
+    masked = np.where(found[:, None, :], np.inf, uav_target_d2) if found.any() else uav_target_d2
+    nearest = np.sqrt(fold(np.minimum, masked, 2))
     return np.where(np.isfinite(nearest), nearest, 0.0)
 
 

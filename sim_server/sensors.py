@@ -1,8 +1,12 @@
 """Sensing in batched worlds: who sees what, from horizontal distances.
 
-All functions take (K, A, 2) and (K, B, 2) positions in metres and return (K, A, B) arrays.
-UAVs fly at one altitude and radars and targets sit on the ground, so ranges are horizontal
-(a radar's detection volume is a vertical cylinder; the paper is 2-D as well).
+The distance functions take (K, A, 2) and (K, B, 2) positions in metres and return (K, A, B)
+arrays. UAVs fly at one altitude and radars and targets sit on the ground, so ranges are
+horizontal (a radar's detection volume is a vertical cylinder; the paper is 2-D as well).
+
+The engine's step uses :func:`relative_geometry` (all differences and squared distances in
+one pass), :func:`squared_range` (exact range tests without square roots) and :func:`fold`
+(fast reductions over short axes); each gives bit for bit what the direct formulas give.
 """
 
 from __future__ import annotations
@@ -17,6 +21,14 @@ def pairwise_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(K, A, B) horizontal distances between every a and every b."""
     diff = a[:, :, None, :] - b[:, None, :, :]
     return np.sqrt(np.einsum("...i,...i->...", diff, diff))
+
+
+def uav_contacts(pos: np.ndarray, collision_range: float) -> np.ndarray:
+    """(K, N, N) bool: UAV pairs within ``collision_range`` (diagonal False)."""
+    d = pairwise_distance(pos, pos)
+    n = pos.shape[1]
+    d[:, np.arange(n), np.arange(n)] = np.inf
+    return d <= collision_range
 
 
 def squared_range(distance: float) -> float:
@@ -51,25 +63,73 @@ class Geometry(NamedTuple):
     :func:`pairwise_distance` takes the root of)."""
 
 
-def relative_geometry(pos: np.ndarray, radar_xy: np.ndarray, target_xy: np.ndarray) -> Geometry:
-    """Relative positions and squared distances of UAVs (K,N,2), radars and targets, in one go.
+FOLD_MIN_SIZE = 256
+"""Arrays at least this large are reduced with :func:`fold` slice by slice."""
+
+
+def fold(ufunc: np.ufunc, array: np.ndarray, axis: int) -> np.ndarray:
+    """``ufunc.reduce(array, axis)`` over a short axis, as element-wise calls on its slices.
+
+    NumPy reduces a short axis with one tiny inner loop per output element, which is many
+    times slower than combining the few (2-64) slices element-wise. Meant for
+    ``np.logical_or``, ``np.logical_and``, ``np.minimum`` and ``np.maximum``, whose result
+    does not depend on the order of combination (no NaN or signed zeros occur here).
+    """
+    axis = axis % array.ndim
+    length = array.shape[axis]
+    if length < 2 or array.size < FOLD_MIN_SIZE:
+        return ufunc.reduce(array, axis=axis)
+    index: list[slice | int] = [slice(None)] * array.ndim
+
+    def part(i: int) -> np.ndarray:
+        index[axis] = i
+        return array[tuple(index)]
+
+    out = ufunc(part(0), part(1))
+    for i in range(2, length):
+        ufunc(out, part(i), out=out)
+    return out
+
+
+class Scratch:
+    """Work arrays kept from one step to the next.
+
+    Big temporaries allocated afresh every step cost more than the arithmetic on them (each
+    new page of a large allocation is a page fault); a scratch array is allocated once.
+    """
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...], dtype: type = np.float64) -> np.ndarray:
+        """The work array ``name`` with ``shape`` and ``dtype`` (contents undefined)."""
+        array = self._arrays.get(name)
+        if array is None or array.shape != shape or array.dtype != dtype:
+            array = self._arrays[name] = np.empty(shape, dtype)
+        return array
+
+
+def relative_geometry(pos: np.ndarray, radar_xy: np.ndarray, target_xy: np.ndarray,
+                      scratch: Scratch | None = None) -> Geometry:
+    """Relative positions and squared distances of UAVs (K,N,2), radars and targets (float64).
 
     Positions are viewed as complex numbers so that one broadcast subtraction, whose inner
     loop runs over entities instead of over the two coordinates, gives every difference;
-    complex subtraction is the two real subtractions, so the values are unchanged.
+    complex subtraction is the two real subtractions, so the values are unchanged. With
+    ``scratch``, the result lives in its arrays and is only valid until the next call.
     """
+    scratch = scratch or Scratch()
     k, n, _ = pos.shape
-    points = np.concatenate((pos, radar_xy, target_xy), axis=1)
+    m = n + radar_xy.shape[1] + target_xy.shape[1]
+    points = scratch.get("points", (k, m, 2))
+    np.concatenate((pos, radar_xy, target_xy), axis=1, out=points)
     as_complex = points.view(np.complex128)[..., 0]
-    rel = (as_complex[:, None, :] - as_complex[:, :n, None]).view(np.float64)
-    rel = rel.reshape(k, n, -1, 2)
-    square = rel * rel
-    return Geometry(rel, square[..., 0] + square[..., 1])
+    rel_c = scratch.get("rel", (k, n, m), np.complex128)
+    np.subtract(as_complex[:, None, :], as_complex[:, :n, None], out=rel_c)
+    rel = rel_c.view(np.float64).reshape(k, n, m, 2)
+    square = scratch.get("square", (k, n, m, 2))
+    np.multiply(rel, rel, out=square)
+    d2 = scratch.get("d2", (k, n, m))
+    np.add(square[..., 0], square[..., 1], out=d2)
+    return Geometry(rel, d2)
 
-
-def uav_contacts(pos: np.ndarray, collision_range: float) -> np.ndarray:
-    """(K, N, N) bool: UAV pairs within ``collision_range`` (diagonal False)."""
-    d = pairwise_distance(pos, pos)
-    n = pos.shape[1]
-    d[:, np.arange(n), np.arange(n)] = np.inf
-    return d <= collision_range

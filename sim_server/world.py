@@ -6,11 +6,18 @@ a reset, so a reset seed fixes every later layout, auto-resets included.
 
 from __future__ import annotations
 
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple
+
 import numpy as np
 
 from sim_server.config import Scenario
 from sim_server.geodesy import LocalFrame, ecef_to_lla
 from sim_server.layout import generate_layout
+from sim_server.sensors import fold
 
 STATUS_DETECTED = 1
 """Status bit: the UAV is inside a radar's detection range now."""
@@ -100,28 +107,83 @@ class BatchedWorlds:
 
     def velocity_xy(self) -> np.ndarray:
         """(K, N, 2) east/north velocity, m/s."""
-        heading = np.asarray(self.heading, dtype=np.float64)
-        vel = np.empty((*heading.shape, 2))
+        speed, heading = self.speed, self.heading
+        if speed.dtype != np.float64 or heading.dtype != np.float64:
+            return speed[..., None] * np.stack([np.cos(heading), np.sin(heading)], -1)
+        vel = np.empty((*heading.shape, 2))  # the same products, without the stack's copies
         np.cos(heading, out=vel[..., 0])
         np.sin(heading, out=vel[..., 1])
-        vel *= np.asarray(self.speed)[..., None]
+        vel *= speed[..., None]
         return vel
 
-    def uav_truth(self, velocity: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """UAV positions (ENU, lat/lon/alt, ECEF), velocity and status bits.
+    def uav_geodesy(self, pos: np.ndarray | None = None) -> UavGeodesy:
+        """ENU, ECEF and lat/lon/alt of UAVs at ``pos`` (default: the current positions).
 
-        ``velocity`` is :meth:`velocity_xy` when the caller already has it (saves the trig).
+        Depends on nothing but ``pos``, so it may run on a helper thread (see
+        :meth:`uav_geodesy_async`) while the rest of a step is computed.
         """
-        k, n, _ = self.pos.shape
+        pos = self.pos if pos is None else pos
+        k, n, _ = pos.shape
         enu = np.empty((k, n, 3))
-        enu[..., :2] = self.pos
+        enu[..., :2] = pos
         enu[..., 2] = self.scenario.uav.altitude_m
         ecef = self.frame.enu_to_ecef(enu)
+        return UavGeodesy(enu, ecef, ecef_to_lla(ecef))
+
+    def uav_geodesy_async(self) -> Callable[[], UavGeodesy]:
+        """Start :meth:`uav_geodesy` of the current positions; call the result to get it.
+
+        Large batches go to a helper thread (PROJ and BLAS release the GIL, so the engine
+        keeps sensing meanwhile); small ones are computed when asked for. Either way the
+        numbers are the same. ``self.pos`` is replaced, never written, until then.
+        """
+        pos = self.pos
+        if pos.shape[0] * pos.shape[1] < PARALLEL_GEODESY_MIN_UAVS:
+            return lambda: self.uav_geodesy(pos)
+        return _geodesy_pool().submit(self.uav_geodesy, pos).result
+
+    def uav_truth(self, velocity: np.ndarray | None = None,
+                  geodesy: UavGeodesy | None = None) -> dict[str, np.ndarray]:
+        """UAV positions (ENU, lat/lon/alt, ECEF), velocity and status bits.
+
+        ``velocity`` is :meth:`velocity_xy` and ``geodesy`` :meth:`uav_geodesy`, when the caller
+        already has them.
+        """
+        enu, ecef, lla = self.uav_geodesy() if geodesy is None else geodesy
+        k, n, _ = enu.shape
         vel = np.zeros((k, n, 3), dtype=np.float32)
         vel[..., :2] = self.velocity_xy() if velocity is None else velocity
         status = self.detected.view(np.uint8) * np.uint8(STATUS_DETECTED)
-        status |= self.contacts.any(-1).view(np.uint8) * np.uint8(STATUS_COLLIDING)
+        colliding = fold(np.logical_or, self.contacts, -1)
+        status |= colliding.view(np.uint8) * np.uint8(STATUS_COLLIDING)
         status |= self.was_detected.view(np.uint8) * np.uint8(STATUS_WAS_DETECTED)
         status |= self.arrived.view(np.uint8) * np.uint8(STATUS_ARRIVED)
-        return {"enu": enu, "lla": ecef_to_lla(ecef), "ecef": ecef, "vel_enu": vel,
-                "status": status}
+        return {"enu": enu, "lla": lla, "ecef": ecef, "vel_enu": vel, "status": status}
+
+
+class UavGeodesy(NamedTuple):
+    """Where the UAVs are, in the three frames a frame reports."""
+
+    enu: np.ndarray
+    """(K, N, 3) local east/north/up, metres."""
+    ecef: np.ndarray
+    """(K, N, 3) WGS84 ECEF, metres."""
+    lla: np.ndarray
+    """(K, N, 3) latitude deg, longitude deg, ellipsoidal height m (through PROJ)."""
+
+
+PARALLEL_GEODESY_MIN_UAVS = 512
+"""From this many UAVs (K x N) on, :meth:`BatchedWorlds.uav_geodesy_async` uses a thread."""
+
+_POOL: list[ThreadPoolExecutor] = []
+_POOL_LOCK = threading.Lock()
+if hasattr(os, "register_at_fork"):  # a forked child has no helper thread: start a new one
+    os.register_at_fork(after_in_child=_POOL.clear)
+
+
+def _geodesy_pool() -> ThreadPoolExecutor:
+    """The process's one geodesy helper thread, started on first use."""
+    with _POOL_LOCK:
+        if not _POOL:
+            _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="acs-geodesy"))
+        return _POOL[0]

@@ -1,0 +1,191 @@
+"""The measurements of ``acs-bench``: each returns a :class:`~bench.procs.Timed` or a reason.
+
+Over Zenoh, the server (or the pong side) always runs in a child process that this module
+starts on a fresh loopback port and always stops again.
+"""
+
+from __future__ import annotations
+
+import sys
+from importlib import metadata
+
+import numpy as np
+
+from acs_bridge.client import Client
+from acs_bridge.messages import Command
+from acs_bridge.session import free_loopback_endpoint
+from acs_bridge.stepper import Stepper
+from bench.pingpong import Pinger
+from bench.procs import Timed, check_alive, child, run_for
+from sim_server.config import load_scenario
+from sim_server.engine import AcsEngine
+from sim_server.tuning import LARGE_BATCH_UAVS, keep_freed_memory
+
+SCENARIO = "wargame"
+"""The scenario every gateway measurement runs."""
+AGENTS = 4
+"""UAVs per world (the 4-UAV wargame)."""
+SPEED = 20.0
+"""The fixed command: this speed, m/s ..."""
+HEADING = (1.0, 0.0, 0.0)
+"""... in this ENU direction (due east)."""
+SEED = 0
+"""Reset seed of every measurement."""
+STARTUP_TIMEOUT_S = 120.0
+"""How long a child server may take to answer (resetting 1024 worlds takes a while)."""
+STEP_TIMEOUT_S = 20.0
+"""How long one lockstep tick may take once the server runs."""
+
+
+def fixed_command(worlds: int, agents: int = AGENTS) -> tuple[np.ndarray, np.ndarray]:
+    """The benchmark's fixed command: (K, N) float32 speeds and (K, N, 3) float32 directions."""
+    velocity = np.full((worlds, agents), SPEED, dtype=np.float32)
+    direction = np.broadcast_to(np.asarray(HEADING, np.float32), (worlds, agents, 3)).copy()
+    return velocity, direction
+
+
+def wargame_stepper(worlds: int) -> Stepper:
+    """A stepper over the 4-UAV wargame with ``worlds`` worlds, reset with :data:`SEED`.
+
+    Large batches get the same allocator tuning as ``acs-server`` gives them.
+    """
+    if worlds * AGENTS >= LARGE_BATCH_UAVS:
+        keep_freed_memory()
+    engine = AcsEngine(load_scenario(SCENARIO, agents=AGENTS), n_worlds=worlds)
+    stepper = Stepper(engine, "bench")
+    stepper.reset(SEED)
+    return stepper
+
+
+def frame_size() -> int:
+    """Bytes of a real 1-world 4-UAV wargame frame (after one step with the fixed command)."""
+    stepper = wargame_stepper(1)
+    velocity, direction = fixed_command(1)
+    frame = stepper.step(Command("bench", 0, stepper.engine.info.agents, velocity, direction))
+    return len(frame.to_bytes())
+
+
+def raw_pingpong(size: int, seconds: float, pattern: str = "fifo") -> Timed:
+    """Round trips of ``size``-byte payloads between two processes (router + client sessions)."""
+    endpoint = free_loopback_endpoint()
+    with child(["-m", "bench.pingpong", "--listen", endpoint, "--pattern", pattern]) as proc:
+        pinger = Pinger(endpoint, size, pattern=pattern, timeout_s=STARTUP_TIMEOUT_S)
+        try:
+            pinger.connect()
+            check_alive(proc, "pong process")
+            return run_for(pinger.roundtrip, seconds, warmup=50, record=True)
+        finally:
+            pinger.close()
+
+
+def served(worlds: int, seconds: float) -> Timed:
+    """Lockstep ticks of a ``python -m sim_server`` child driven by one client (fixed command)."""
+    endpoint = free_loopback_endpoint()
+    sim = "bench"
+    args = ["-m", "sim_server", "--listen", endpoint, "--sim", sim, "--scenario", SCENARIO,
+            "--agents", str(AGENTS), "--worlds", str(worlds), "--seed", str(SEED),
+            "--log-level", "WARNING"]
+    with child(args) as proc:
+        try:
+            client = Client(sim=sim, connect=endpoint, agent="bench",
+                            timeout_s=STARTUP_TIMEOUT_S)
+        except Exception:
+            check_alive(proc, "sim_server")
+            raise
+        try:
+            client.reset(seed=SEED)
+            client.timeout_s = STEP_TIMEOUT_S  # started: a lost server now fails fast
+            velocity, direction = fixed_command(worlds)
+            return run_for(lambda: client.step(velocity, direction), seconds,
+                           warmup=20, record=True)
+        finally:
+            client.close()
+
+
+def inprocess(worlds: int, seconds: float) -> tuple[Timed, Timed]:
+    """Ticks of a :class:`Stepper` (validation + engine + frame) and of the engine step alone."""
+    stepper = wargame_stepper(worlds)
+    velocity, direction = fixed_command(worlds)
+    agents = stepper.engine.info.agents
+
+    def tick() -> None:
+        stepper.step(Command("bench", stepper.tick, agents, velocity, direction))
+
+    with_frames = run_for(tick, seconds, warmup=5)
+    engine = stepper.engine
+    v64, d64 = velocity.astype(np.float64), direction.astype(np.float64)
+    alone = run_for(lambda: engine.step(v64, d64), seconds, warmup=5)
+    return with_frames, alone
+
+
+def mpe2_spread(seconds: float) -> Timed | str:
+    """Env-steps of mpe2 ``simple_spread_v3`` (N=3, parallel API, random discrete actions)."""
+    try:
+        from mpe2 import simple_spread_v3
+    except ImportError as exc:
+        return f"mpe2 is not importable ({exc}); install the 'bench' extra"
+    env = simple_spread_v3.parallel_env(N=3)
+    env.reset(seed=SEED)
+    rng = np.random.default_rng(SEED)
+    draws = rng.integers(0, 5, size=(4096, 3)).tolist()
+    count = [0]
+
+    def step() -> None:
+        if not env.agents:
+            env.reset()
+        actions = draws[count[0] % len(draws)]
+        env.step(dict(zip(env.agents, actions, strict=True)))
+        count[0] += 1
+
+    try:
+        return run_for(step, seconds, warmup=25)
+    finally:
+        env.close()
+
+
+def vmas_spread(envs: int, seconds: float, agents: int = 3) -> tuple[Timed, int] | str:
+    """Steps of VMAS ``simple_spread`` with ``envs`` vectorised envs on the CPU (random actions).
+
+    Torch's thread count matters on a small machine: the run is made with torch's default
+    and, where that is more than one, with one thread too; the faster run and its thread count
+    are returned (the baseline at its best here).
+    """
+    try:
+        import torch
+        import vmas
+    except ImportError as exc:
+        return f"vmas is not importable ({exc}); install the 'bench' extra"
+    env = vmas.make_env("simple_spread", num_envs=envs, device="cpu", continuous_actions=True,
+                        seed=SEED, n_agents=agents)
+    env.reset()
+    gen = torch.Generator().manual_seed(SEED)
+    pool = [[torch.rand(envs, 2, generator=gen) * 2 - 1 for _ in range(agents)]
+            for _ in range(8)]
+    count = [0]
+
+    def step() -> None:
+        env.step(pool[count[0] % len(pool)])
+        count[0] += 1
+
+    default_threads = torch.get_num_threads()
+    best = (run_for(step, seconds, warmup=5), default_threads)
+    if default_threads > 1:
+        torch.set_num_threads(1)
+        try:
+            single = run_for(step, seconds, warmup=5)
+        finally:
+            torch.set_num_threads(default_threads)
+        if single.rate > best[0].rate:
+            best = (single, 1)
+    return best
+
+
+def versions() -> dict[str, str]:
+    """Versions of the interpreter and of the libraries that set the figures."""
+    out = {"python": sys.version.split()[0]}
+    for dist in ("numpy", "eclipse-zenoh", "msgpack", "pyproj", "mpe2", "vmas", "torch"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out

@@ -1,0 +1,29 @@
+"""Process-wide tuning for large batches, chosen by the process's entry point, never by a
+library constructor (it changes the C allocator for the whole process)."""
+
+from __future__ import annotations
+
+import ctypes
+
+LARGE_BATCH_UAVS = 512
+"""From this many UAVs (K x N) on, entry points call :func:`keep_freed_memory`."""
+
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc mallopt() parameter numbers
+
+
+def keep_freed_memory(mmap_threshold: int = 32 << 20, trim_threshold: int = 256 << 20) -> bool:
+    """Ask glibc to keep freed memory for reuse instead of handing it back to the kernel.
+
+    A large batch allocates about a megabyte of fresh result arrays per step; with glibc's
+    default, adaptive thresholds those pages go back to the kernel and every step pays a page
+    fault per 4 KiB on first touch, about a third of a K=1024 step on a VM. Raising the mmap
+    and trim thresholds makes the heap keep them. Process-wide, affects only memory reuse,
+    never a value; returns False where mallopt is unavailable (not glibc).
+    """
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, mmap_threshold)
+                and mallopt(_M_TRIM_THRESHOLD, trim_threshold))

@@ -1,0 +1,64 @@
+"""``acs-bench`` at a tiny size: every figure is reported, bad flags are refused clearly.
+
+No assertion here depends on how fast anything is; only that the figures exist.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bench.acs_bench import METRICS, OPTIONAL
+
+RUN_TIMEOUT_S = 240
+
+
+def bench_command() -> list[str]:
+    """The installed console script, or the module when the script is not on disk."""
+    script = Path(sys.executable).with_name("acs-bench")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "bench.acs_bench"]
+
+
+def run_bench(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*bench_command(), *args], capture_output=True, text=True,
+                          timeout=RUN_TIMEOUT_S, check=False)
+
+
+def test_quick_run_reports_every_figure(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    proc = run_bench("--quick", "--json", str(out))
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    doc = json.loads(out.read_text())
+    for key in METRICS:
+        value = doc[key]
+        if value is None:
+            assert key in OPTIONAL, f"{key} is missing: {doc['unavailable'].get(key)}"
+            assert doc["unavailable"][key], f"{key} is null without a reason"
+        else:
+            assert isinstance(value, int | float) and math.isfinite(value) and value > 0, key
+    for name, target in doc["targets"].items():
+        assert target["result"] in ("PASS", "MISS", "N/A"), name
+    assert set(doc["ratios"]) == {"lockstep_over_raw", "lockstep_over_mpe2", "batched_over_vmas"}
+    assert doc["details"]["frame_bytes"] > 0
+    assert set(doc["details"]["phases_us"]) >= {"1"}
+    assert "lockstep >= 0.9 x raw" in proc.stdout
+    assert not list(tmp_path.glob(".*.tmp")), "the temporary JSON file was left behind"
+
+
+@pytest.mark.parametrize(("flags", "message"), [
+    (("--seconds", "0"), "--seconds"),
+    (("--seconds", "nan"), "--seconds"),
+    (("--worlds", "0"), "--worlds"),
+    (("--worlds", "many"), "--worlds"),
+    (("--json", "/nonexistent-folder/bench.json"), "does not exist"),
+    (("--frobnicate",), "unrecognized arguments"),
+])
+def test_bad_flags_are_refused(flags: tuple[str, ...], message: str) -> None:
+    proc = run_bench(*flags)
+    assert proc.returncode == 2
+    assert message in proc.stderr
