@@ -14,6 +14,16 @@ from typing import Any
 
 import numpy as np
 
+STATUS_DETECTED = 1
+"""Status bit: the UAV is inside a radar's detection range now."""
+STATUS_COLLIDING = 2
+"""Status bit: the UAV is in collision now."""
+STATUS_WAS_DETECTED = 4
+"""Status bit: the UAV has been detected at some point this episode."""
+STATUS_ARRIVED = 8
+"""Status bit: the UAV has found at least one target this episode."""
+"""UAV status bits of ``StepResult.uav["status"]`` (uint8), set by any engine."""
+
 
 @dataclass(frozen=True)
 class ObservationField:

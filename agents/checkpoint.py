@@ -26,18 +26,17 @@ missing, truncated or corrupt, of another format or version, or does not fit its
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import io
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from acs_bridge.atomic import write_bytes_atomic
 from acs_bridge.engine import EngineInfo
 from agents.hparams import Hyperparameters
 from agents.maddpg import MADDPG, MARDPG, make_learner
@@ -105,26 +104,6 @@ def check_compatible(meta: dict[str, Any], info: EngineInfo) -> None:
         raise CheckpointError("checkpoint does not fit this engine: " + "; ".join(problems))
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a fsynced temporary file and ``os.replace``."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
-
-
 def _architecture(learner: MADDPG | MARDPG) -> dict[str, Any]:
     return {"algo": learner.algo, "n_agents": learner.n_agents,
             "obs_size": learner.obs_size, "action_size": learner.action_size}
@@ -147,9 +126,9 @@ def save_checkpoint(path: str | os.PathLike[str], learner: MADDPG | MARDPG,
     torch.save({**header, "learner": learner.state_dict()}, buffer)
     weights = buffer.getvalue()
     path.parent.mkdir(parents=True, exist_ok=True)
-    _write_atomic(path, weights)
+    write_bytes_atomic(path, weights)
     sidecar = {**header, "weights": path.name, "sha256": hashlib.sha256(weights).hexdigest()}
-    _write_atomic(sidecar_path(path), (json.dumps(sidecar, indent=2) + "\n").encode())
+    write_bytes_atomic(sidecar_path(path), (json.dumps(sidecar, indent=2) + "\n").encode())
     return path
 
 

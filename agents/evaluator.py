@@ -10,17 +10,14 @@ an idle server) the totals as a Markdown table; ``--json`` writes the report ato
 from __future__ import annotations
 
 import argparse
-import json
 import logging
-import os
 import signal
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Any
 
+from acs_bridge.atomic import write_json_atomic
 from acs_bridge.client import Client, GatewayTimeoutError
 from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
 from agents.metrics import EpisodeTracker, markdown_table, summarise
@@ -29,21 +26,6 @@ log = logging.getLogger("acs.evaluator")
 
 READY_LINE = "evaluator: listening"
 """Printed on stdout once subscribed, so launchers can start the agent after it."""
-
-
-def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    """Write JSON to ``path`` through a temporary file and a rename (never half-written)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as out:
-            json.dump(data, out, indent=2)
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def evaluate(client: Client, episodes: int | None, stop: threading.Event,

@@ -14,16 +14,15 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import math
 import os
 import platform
 import sys
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from acs_bridge.atomic import write_json_atomic
 from bench import measure
 from bench.phases import tick_phases
 from bench.procs import Timed
@@ -242,29 +241,13 @@ def print_table(doc: dict[str, Any]) -> None:
     print("\n".join(lines))
 
 
-def write_json(path: Path, doc: dict[str, Any]) -> None:
-    """Write ``doc`` to ``path`` atomically: a temporary file in the same folder, then rename."""
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as out:
-            json.dump(doc, out, indent=2)
-            out.write("\n")
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-bench``; 1 if a measurement that needs no extra failed."""
     args = parse_args(argv)
     run = measure_all(args)
     doc = report(args, run)
     if args.json is not None:
-        write_json(args.json, doc)  # first, so that a closed stdout cannot lose the figures
+        write_json_atomic(args.json, doc)  # first, so that a closed stdout cannot lose the figures
     print_table(doc)
     failed = [k for k in METRICS if doc[k] is None and k not in OPTIONAL]
     if failed or "phases_us" in run.unavailable:

@@ -14,9 +14,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from acs_bridge.geodesy import ecef_to_lla
 from acs_bridge.messages import Command, command_from_bytes, frame_from_bytes
 from bench.measure import SEED, fixed_command, wargame_stepper
-from sim_server.geodesy import ecef_to_lla
 
 REPEATS = 5
 """Timed repeats per phase; the best one is reported."""

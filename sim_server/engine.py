@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from acs_bridge.engine import Engine, EngineInfo, StepResult
+from acs_bridge.geodesy import LocalFrame
 from sim_server.config import Scenario
 from sim_server.dynamics import FlightModel, KinematicFlight
-from sim_server.geodesy import LocalFrame
 from sim_server.observation import ObservationBuilder, observation_fields
 from sim_server.rewards import combine_rewards, nearest_unfound
 from sim_server.sensors import Geometry, Scratch, fold, relative_geometry, squared_range

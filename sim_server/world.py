@@ -14,19 +14,16 @@ from typing import NamedTuple
 
 import numpy as np
 
+from acs_bridge.engine import (
+    STATUS_ARRIVED,
+    STATUS_COLLIDING,
+    STATUS_DETECTED,
+    STATUS_WAS_DETECTED,
+)
+from acs_bridge.geodesy import LocalFrame, ecef_to_lla
 from sim_server.config import Scenario
-from sim_server.geodesy import LocalFrame, ecef_to_lla
 from sim_server.layout import generate_layout
 from sim_server.sensors import fold
-
-STATUS_DETECTED = 1
-"""Status bit: the UAV is inside a radar's detection range now."""
-STATUS_COLLIDING = 2
-"""Status bit: the UAV is in collision now."""
-STATUS_WAS_DETECTED = 4
-"""Status bit: the UAV has been detected at some point this episode."""
-STATUS_ARRIVED = 8
-"""Status bit: the UAV has found at least one target this episode."""
 
 
 class BatchedWorlds:

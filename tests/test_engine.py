@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from acs_bridge.engine import STATUS_ARRIVED, STATUS_DETECTED, STATUS_WAS_DETECTED
 from acs_bridge.stepper import Stepper
 from agents.obs_view import ObservationView
 from sim_server.config import load_scenario, parse_scenario
 from sim_server.engine import AcsEngine
-from sim_server.world import STATUS_ARRIVED, STATUS_DETECTED, STATUS_WAS_DETECTED
 
 
 def engine_with(n_worlds: int = 1, **tables: dict) -> AcsEngine:

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim_server.geodesy import LocalFrame, ecef_to_lla, enu_rotation, lla_to_ecef
+from acs_bridge.geodesy import LocalFrame, ecef_to_lla, enu_rotation, lla_to_ecef
 
 A = 6378137.0
 F = 1 / 298.257223563

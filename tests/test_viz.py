@@ -22,15 +22,16 @@ import numpy as np
 import pytest
 
 from acs_bridge.client import Client
+from acs_bridge.engine import STATUS_ARRIVED, STATUS_COLLIDING, STATUS_DETECTED
+from acs_bridge.geodesy import LocalFrame
 from acs_bridge.local import LocalBackend
 from acs_bridge.messages import Frame
 from agents.viz import paths
 from agents.viz.analytics import write_disabled_config
 from agents.viz.batch import TickPlacer
-from agents.viz.geo import EnuFrame
 from agents.viz.readback import Recording, read_recording
 from agents.viz.recorder import Recorder, follow, join
-from agents.viz.style import STATUS_ARRIVED, STATUS_COLLIDING, STATUS_DETECTED, state_of
+from agents.viz.style import state_of
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 
@@ -232,7 +233,7 @@ def test_recording_matches_the_frames_the_server_sent(start_server, endpoint: st
     logged = {t: f for t, f in frames.items() if t <= last}
     check_positions(recording, logged, world)
     check_events(recording, logged, world)
-    enu_frame = EnuFrame(*info.origin)  # the 3D view's frame is the server's ENU frame
+    enu_frame = LocalFrame(*info.origin)  # the 3D view's frame is the server's ENU frame
     assert np.allclose(enu_frame.enu_to_ecef(first.state.uav["enu"]), first.state.uav["ecef"],
                        rtol=0, atol=1e-6)
     radar = ticks_of(recording, paths.radar(0), "Points3D:positions")
@@ -370,7 +371,7 @@ def test_state_colours_show_the_most_pressing_state() -> None:
 
 
 def test_enu_frame_reproduces_the_servers_ecef() -> None:
-    frame = EnuFrame(40.45, 115.95, 500.0)
+    frame = LocalFrame(40.45, 115.95, 500.0)
     assert np.allclose(frame.origin_ecef, frame.enu_to_ecef(np.zeros(3)))
     enu = np.array([[1234.5, -4321.0, 1000.0], [-5000.0, 5000.0, 0.0]])
     assert np.allclose(frame.ecef_to_enu(frame.enu_to_ecef(enu)), enu, atol=1e-9)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.viz.geo import EnuFrame
+from acs_bridge.geodesy import LocalFrame
 
 RING_POINTS = 72
 """Vertices of a drawn circle (the first is repeated at the end to close it)."""
@@ -28,7 +28,7 @@ def square(half: float, z: float) -> np.ndarray:
     return np.array([(x, y, z) for x, y in corners], dtype=np.float64)
 
 
-def ground_grid(frame: EnuFrame, half: float, lines: int = 11, samples: int = 41
+def ground_grid(frame: LocalFrame, half: float, lines: int = 11, samples: int = 41
                 ) -> list[np.ndarray]:
     """Lines of constant latitude and of constant longitude on the ellipsoid, in ENU.
 

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from acs_bridge.geodesy import LocalFrame
 from acs_bridge.messages import RemoteInfo
 from agents.viz import paths, style
-from agents.viz.geo import EnuFrame
 from agents.viz.shapes import ground_grid, square
 
 AXIS_LENGTH_M = 1000.0
@@ -40,7 +40,7 @@ def log_static_scene(rec: rr.RecordingStream, info: RemoteInfo, world: int) -> N
 def _log_frame_facts(rec: rr.RecordingStream, info: RemoteInfo, world: int) -> None:
     """The ENU frame: Z up, and (exact, float64) where it sits in ECEF."""
     engine = info.engine
-    frame = EnuFrame(*engine.origin)
+    frame = LocalFrame(*engine.origin)
     rec.log(paths.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log(paths.WORLD, rr.AnyValues(
         origin_lla=frame.origin_lla, origin_ecef=frame.origin_ecef,
@@ -59,7 +59,7 @@ def _log_area(rec: rr.RecordingStream, info: RemoteInfo) -> None:
     if size is None:
         return
     half = size / 2.0
-    frame = EnuFrame(*info.engine.origin)
+    frame = LocalFrame(*info.engine.origin)
     altitude = detail(info, "flight_altitude_m")
     outlines = [square(half, 0.0)] + ([square(half, altitude)] if altitude else [])
     rec.log(paths.AREA, rr.LineStrips3D(outlines, colors=style.AREA_COLOUR,

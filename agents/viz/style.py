@@ -11,14 +11,12 @@ from typing import Any
 
 import numpy as np
 
-STATUS_DETECTED = 1
-"""Status bit: inside a radar's detection range now."""
-STATUS_COLLIDING = 2
-"""Status bit: in collision now."""
-STATUS_WAS_DETECTED = 4
-"""Status bit: detected at some point this episode."""
-STATUS_ARRIVED = 8
-"""Status bit: found at least one target this episode."""
+from acs_bridge.engine import (
+    STATUS_ARRIVED,
+    STATUS_COLLIDING,
+    STATUS_DETECTED,
+    STATUS_WAS_DETECTED,
+)
 
 STATES: tuple[tuple[str, int, int], ...] = (
     ("collided", STATUS_COLLIDING, 0xE0301EFF),

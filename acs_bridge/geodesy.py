@@ -1,5 +1,9 @@
 """WGS84 geodesy: geodetic <-> ECEF with pyproj, and a local east-north-up frame at an origin.
 
+It lives in the bridge because the frame convention is part of the protocol: the engine
+integrates in it and subscribers such as the visualiser place things in it, with one
+implementation.
+
 Physics runs in the local ENU frame of the scenario origin. ENU -> ECEF is the exact rigid
 transform ``ecef = origin_ecef + R @ enu`` (R's columns are the east, north and up unit vectors
 at the origin); ECEF <-> latitude/longitude/ellipsoidal height goes through PROJ
