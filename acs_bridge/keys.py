@@ -9,6 +9,8 @@
 | ``acs/<sim>/monitor``       | server publishes    | the same frames, DROP (for viewers)         |
 | ``acs/<sim>/cmd/<agent>``   | agents publish      | ``command`` messages, BLOCK                 |
 | ``acs/<sim>/error``         | server publishes    | ``error`` messages for refused input        |
+| ``acs/<sim>/weights``       | trainer publishes   | ``weights`` messages (actors), BLOCK; its   |
+|                             | trainer queryable   | queryable answers the latest one            |
 """
 
 from __future__ import annotations
@@ -66,3 +68,8 @@ def all_commands(sim: str) -> str:
 def error(sim: str) -> str:
     """Key refusals are published on."""
     return f"{PREFIX}/{sim}/error"
+
+
+def weights(sim: str) -> str:
+    """Key a trainer publishes actor weights on (and answers queries for the latest)."""
+    return f"{PREFIX}/{sim}/weights"

@@ -225,3 +225,68 @@ def reset_seed_from_bytes(payload: bytes) -> int | None:
     if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
         raise ProtocolError("bad_value", f"reset seed must be a non-negative integer, got {seed!r}")
     return seed
+
+
+@dataclass(frozen=True)
+class Weights:
+    """A ``weights`` message: a trainer's current actor parameters (see docs/training.md)."""
+
+    sim: str
+    """Simulation id the policy flies."""
+    version: int
+    """Increases by one with every publication of one training run (0: the initial weights)."""
+    algo: str
+    """Learner that made them (``maddpg`` or ``mardpg``)."""
+    arrays: dict[str, np.ndarray]
+    """Parameter name -> float32 array (read-only views of the payload)."""
+    noise_std: float
+    """Exploration std a training agent should act with (0: deterministic)."""
+    config: dict[str, Any]
+    """JSON-like facts needed to rebuild the networks (the trainer sends its hyperparameters)."""
+    pace_ticks: int = 0
+    """A training agent answers at most this many ticks on these weights before it waits
+    (briefly) for newer ones; 0: no pacing."""
+
+
+def weights_to_bytes(sim: str, version: int, algo: str, arrays: dict[str, np.ndarray],
+                     noise_std: float, config: dict[str, Any] | None = None,
+                     pace_ticks: int = 0) -> bytes:
+    """Encode a ``weights`` message; every array travels as a float32 blob."""
+    if not isinstance(version, int) or isinstance(version, bool) or version < 0:
+        raise ValueError(f"version must be a non-negative integer, got {version!r}")
+    if not (np.isfinite(noise_std) and noise_std >= 0):
+        raise ValueError(f"noise_std must be finite and >= 0, got {noise_std!r}")
+    if not isinstance(pace_ticks, int) or pace_ticks < 0:
+        raise ValueError(f"pace_ticks must be a non-negative integer, got {pace_ticks!r}")
+    blobs = {str(name): np.ascontiguousarray(a, dtype=np.float32) for name, a in arrays.items()}
+    return encode("weights", {"sim": sim, "version": version, "algo": algo,
+                              "noise_std": float(noise_std), "config": dict(config or {}),
+                              "pace_ticks": pace_ticks, "arrays": blobs})
+
+
+def weights_from_bytes(payload: bytes) -> Weights:
+    """Decode a ``weights`` message; raises :class:`ProtocolError` if it is malformed."""
+    m = decode(payload, "weights")
+    version = field(m, "version", int)
+    if version < 0:
+        raise ProtocolError("bad_value", f"weights version must be >= 0, got {version}")
+    noise = float(field(m, "noise_std", (int, float)))
+    if not (np.isfinite(noise) and noise >= 0):
+        raise ProtocolError("bad_value", f"noise_std must be finite and >= 0, got {noise}")
+    pace = m.get("pace_ticks", 0)
+    if type(pace) is not int or pace < 0:
+        raise ProtocolError("bad_value", f"pace_ticks must be an integer >= 0, got {pace!r}")
+    arrays = field(m, "arrays", dict)
+    if not arrays:
+        raise ProtocolError("malformed", "weights message carries no arrays")
+    for name, value in arrays.items():
+        if not isinstance(name, str) or not isinstance(value, np.ndarray):
+            raise ProtocolError("malformed", f"weights array {name!r} is not a typed blob")
+        if value.dtype != np.float32:
+            raise ProtocolError("bad_dtype", f"weights array {name!r} must be float32, "
+                                f"got {value.dtype}")
+        if not np.isfinite(value).all():
+            raise ProtocolError("bad_value", f"weights array {name!r} is not finite")
+    return Weights(sim=field(m, "sim", str), version=version, algo=field(m, "algo", str),
+                   arrays=dict(arrays), noise_std=noise, config=field(m, "config", dict),
+                   pace_ticks=pace)

@@ -1,6 +1,15 @@
 """``acs-agent``: fly the UAVs of a running server, answering every frame with a command.
 
     acs-agent --sim default --connect tcp/127.0.0.1:7447            # greedy scripted policy
+    acs-agent runs/wargame/policy.pt --connect tcp/127.0.0.1:7447   # a trained policy
+    acs-agent --train --sim train                                   # the actor of acs-train
+
+With a CHECKPOINT the agent flies its actors (checked against the server's ``info``),
+deterministically unless ``--noise STD`` adds Gaussian exploration (seeded by ``--seed``).
+``--train`` needs no checkpoint: it waits for the trainer's first ``weights`` message and acts
+with the exploration std each message carries (and its ``pace_ticks``, docs/training.md).
+A learned agent always listens on ``acs/<sim>/weights`` and swaps in newer actor weights
+between ticks, without stopping; it logs ``weights version V in use`` each time.
 
 The agent joins at the server's latest frame, then answers each new frame of every world
 with one command for all UAVs. It exits after ``--episodes`` finished episodes (counted over
@@ -15,10 +24,20 @@ import logging
 import signal
 import sys
 import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
 
 from acs_bridge.client import Client, GatewayError, GatewayTimeoutError
+from acs_bridge.messages import Frame
 from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
+from agents.checkpoint import CheckpointError
+from agents.policy import LearnedPolicy
 from agents.scripted import GreedyPolicy
+from agents.weights_link import WeightsFeed
 
 log = logging.getLogger("acs.agent")
 
@@ -26,16 +45,48 @@ POLICIES = {"greedy": GreedyPolicy}
 """Scripted policies by name."""
 
 
+class ScriptedPolicy:
+    """A scripted policy (``act(obs)``) behind the frame interface of :class:`LearnedPolicy`."""
+
+    def __init__(self, policy: GreedyPolicy) -> None:
+        self.policy = policy
+
+    def act_frame(self, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+        """Speeds and directions answering ``frame``."""
+        return self.policy.act(frame.state.obs)
+
+
+@dataclass
+class Limits:
+    """When :func:`fly` stops."""
+
+    episodes: int | None = None
+    """Finished episodes (over all worlds)."""
+    max_ticks: int | None = None
+    """Answered ticks."""
+    idle_timeout_s: float = 30.0
+    """Seconds without a frame."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-agent``."""
     p = argparse.ArgumentParser(prog="acs-agent", description=__doc__.splitlines()[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("checkpoint", nargs="?", type=Path, default=None,
+                   help="checkpoint whose actors fly (default: the scripted --policy)")
     p.add_argument("--sim", default="default", help="simulation id to fly")
     p.add_argument("--connect", default=None,
                    help=f"Zenoh endpoint(s) of the server (env {CONNECT_ENV}; "
                    f"default {DEFAULT_ENDPOINT})")
     p.add_argument("--agent", default="agent", help="this agent's name (in errors and keys)")
     p.add_argument("--policy", choices=sorted(POLICIES), default="greedy")
+    p.add_argument("--train", action="store_true",
+                   help="act for a trainer: its weights and its exploration noise")
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="Gaussian exploration std (learned policies, not with --train)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the exploration noise")
+    p.add_argument("--weights-timeout", type=float, default=60.0,
+                   help="--train: seconds to wait for the trainer's first weights")
     p.add_argument("--episodes", type=int, default=None, help="exit after this many episodes")
     p.add_argument("--max-ticks", type=int, default=None, help="exit after this many ticks")
     p.add_argument("--idle-timeout", type=float, default=30.0,
@@ -44,33 +95,111 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def fly(client: Client, policy: GreedyPolicy, stop: threading.Event,
-        episodes: int | None = None, max_ticks: int | None = None,
-        idle_timeout_s: float = 30.0) -> tuple[int, int]:
+class WeightsFollower:
+    """Swaps newer published weights into a learned policy between ticks.
+
+    In ``train`` mode it also takes each message's exploration std and its ``pace_ticks``:
+    after that many ticks on one weights version (0: never) it waits up to ``wait_s`` for the
+    next one, so the trainer's update-to-tick ratio holds even when updates are slower than
+    the simulation.
+    """
+
+    def __init__(self, policy: LearnedPolicy, feed: WeightsFeed, stop: threading.Event,
+                 train: bool = False, pace_ticks: int = 0, wait_s: float = 5.0) -> None:
+        self.policy, self.feed, self.stop, self.train = policy, feed, stop, train
+        self.pace_ticks, self.wait_s = pace_ticks if train else 0, wait_s
+        self.since = 0
+        """Ticks answered with the weights in use."""
+
+    def before_tick(self) -> None:
+        """Take the newest weights, waiting for them first if pacing says so."""
+        weights = self.feed.newest()
+        if weights is None and self.pace_ticks > 0 and self.since >= self.pace_ticks:
+            deadline = time.monotonic() + self.wait_s
+            while weights is None and not self.stop.is_set() and time.monotonic() < deadline:
+                weights = self.feed.newest(timeout_s=0.25)
+        if weights is None or weights.version <= self.policy.version:
+            return
+        try:
+            self.policy.load_weights(weights)
+        except ValueError as e:
+            log.warning("ignoring weights version %d: %s", weights.version, e)
+            return
+        if self.train:
+            self.policy.noise_std, self.pace_ticks = weights.noise_std, weights.pace_ticks
+        self.since = 0
+        log.info("weights version %d in use (noise %.3f)", weights.version,
+                 self.policy.noise_std)
+
+    def after_tick(self) -> None:
+        """Count one answered tick."""
+        self.since += 1
+
+
+def fly(client: Client, policy: LearnedPolicy | ScriptedPolicy, stop: threading.Event,
+        limits: Limits, follower: WeightsFollower | None = None) -> tuple[int, int]:
     """Answer frames until a limit is reached; return (ticks answered, episodes finished)."""
     frame = client.fetch_latest()
     answered, finished, last_tick = 0, 0, None
     while not stop.is_set():
         if frame is not None and frame.tick != last_tick:
-            velocity, direction = policy.act(frame.state.obs)
+            if follower is not None:
+                follower.before_tick()
+            velocity, direction = policy.act_frame(frame)
             client.send(velocity, direction, tick=frame.tick)
             last_tick = frame.tick
             answered += 1
+            if follower is not None:
+                follower.after_tick()
             finished += sum(1 for e in frame.state.events if e["kind"] == "episode_end")
-            if (episodes is not None and finished >= episodes) or (
-                    max_ticks is not None and answered >= max_ticks):
+            if (limits.episodes is not None and finished >= limits.episodes) or (
+                    limits.max_ticks is not None and answered >= limits.max_ticks):
                 break
-        frame = client.next_frame(timeout_s=idle_timeout_s)
-        if frame is None:
-            log.info("no frame for %.0fs; the server is gone or idle", idle_timeout_s)
+        frame = _next_frame(client, stop, limits.idle_timeout_s)
+        if frame is None and not stop.is_set():
+            log.info("no frame for %.0fs; the server is gone or idle", limits.idle_timeout_s)
             break
     return answered, finished
+
+
+def _next_frame(client: Client, stop: threading.Event, timeout_s: float) -> Frame | None:
+    """The next frame, waiting in short slices so that a stop request is seen quickly."""
+    deadline = time.monotonic() + timeout_s
+    while not stop.is_set():
+        frame = client.next_frame(timeout_s=max(0.0, min(0.25, deadline - time.monotonic())))
+        if frame is not None or time.monotonic() >= deadline:
+            return frame
+    return None
+
+
+def make_policy(args: argparse.Namespace, client: Client,
+                feed: WeightsFeed) -> LearnedPolicy | ScriptedPolicy:
+    """The policy the flags ask for; raises ``CheckpointError``/``ValueError`` if unusable."""
+    info = client.info.engine
+    rng = np.random.default_rng(args.seed)
+    if args.checkpoint is not None:
+        policy = LearnedPolicy.from_checkpoint(args.checkpoint, info, noise_std=args.noise,
+                                               rng=rng)
+        log.info("flying %s with %s (%s)", list(info.agents), args.checkpoint,
+                 policy.learner.algo)
+        return policy
+    if not args.train:
+        log.info("flying %s with the %s policy", list(info.agents), args.policy)
+        return ScriptedPolicy(POLICIES[args.policy](info))
+    weights = feed.fetch(args.weights_timeout)
+    if weights is None:
+        raise ValueError(f"no weights from a trainer on {feed.key} within "
+                         f"{args.weights_timeout:g}s")
+    policy = LearnedPolicy.from_weights(weights, info, noise_std=weights.noise_std, rng=rng)
+    log.info("weights version %d in use (noise %.3f)", weights.version, policy.noise_std)
+    return policy
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-agent``."""
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    torch.set_num_threads(1)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -80,15 +209,22 @@ def main(argv: list[str] | None = None) -> int:
         print(f"acs-agent: error: {exc}", file=sys.stderr)
         return 2
     with client:
-        policy = POLICIES[args.policy](client.info.engine)
-        log.info("flying %s of acs/%s with the %s policy", list(client.info.engine.agents),
-                 args.sim, args.policy)
+        feed = WeightsFeed(client.session, args.sim)
         try:
-            ticks, episodes = fly(client, policy, stop, args.episodes, args.max_ticks,
-                                  args.idle_timeout)
+            policy = make_policy(args, client, feed)
+            limits = Limits(args.episodes, args.max_ticks, args.idle_timeout)
+            follower = None
+            if isinstance(policy, LearnedPolicy):
+                follower = WeightsFollower(policy, feed, stop, args.train)
+            ticks, episodes = fly(client, policy, stop, limits, follower)
+        except (CheckpointError, ValueError) as exc:
+            print(f"acs-agent: error: {exc}", file=sys.stderr)
+            return 2
         except GatewayError as exc:
             print(f"acs-agent: error: the server refused a command: {exc}", file=sys.stderr)
             return 1
+        finally:
+            feed.close()
     log.info("answered %d ticks, saw %d episodes end", ticks, episodes)
     return 0
 

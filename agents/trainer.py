@@ -1,0 +1,315 @@
+"""``acs-trainer``: learn MADDPG or fast-MARDPG from a running simulation's frame stream.
+
+    acs-trainer --sim train --algo mardpg --out runs/w3 --minutes 30 --set batch_size=512
+
+It only reads frames (lossless ``frame`` key, and ``info`` once for the engine's facts),
+rebuilds transitions from them (:mod:`agents.experience`), and learns online: after
+``warmup_steps`` transitions, ``updates_per_step`` updates every ``update_every`` ticks. When
+updates are slower than the simulation, the trainer does not fall behind the stream: at most
+``2 * max(updates_per_step, publish_every)`` updates stay owed and the rest are dropped
+(counted as ``dropped_updates``; the realised ratio is ``updates / ticks`` in the progress
+lines); with ``--pace`` (as ``acs-train`` runs it) the agent is asked to pace acting to
+the updates instead (``pace_ticks`` of the weights message), so nothing is dropped.
+Every ``--publish-every`` updates it publishes the actors on ``acs/<sim>/weights``
+(BLOCK) with the scheduled exploration std; see docs/training.md. It writes
+``OUT/policy.pt`` atomically every ``--checkpoint-every`` seconds and at exit (limits
+reached, SIGINT/SIGTERM, silent server).
+
+``--resume CKPT`` continues a run: weights, targets, optimisers, update count and counters
+(ticks for the noise schedule, episodes, weights version). The replay buffer is not saved:
+a resumed run refills it (``warmup_steps`` again) before it updates.
+
+stdout carries ``trainer: ready`` once subscribed, then one JSON object per line:
+``{"event": "progress" | "checkpoint" | "done", ...}`` with ticks, transitions, episodes,
+mean_reward, arrivals, detections, updates, updates_per_s, weights_version, noise_std, losses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from acs_bridge.client import Client, GatewayTimeoutError
+from acs_bridge.messages import Frame, weights_to_bytes
+from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
+from agents.checkpoint import (
+    CheckpointError,
+    check_compatible,
+    load_checkpoint,
+    meta_from_info,
+    save_checkpoint,
+)
+from agents.experience import ExperienceBuilder
+from agents.hparams import ALGOS, Hyperparameters
+from agents.maddpg import MADDPG, MARDPG, make_learner
+from agents.overrides import parse_sets, resolve
+from agents.policy import actor_arrays, weights_config
+from agents.train_stats import TrainStats
+from agents.weights_link import WeightsPublisher
+
+log = logging.getLogger("acs.trainer")
+
+READY_LINE = "trainer: ready"
+"""Printed on stdout once subscribed and the initial weights are published."""
+
+COUNTERS = ("ticks", "transitions", "episodes", "weights_version", "train_seconds")
+"""Counters kept in a checkpoint's meta and continued by ``--resume``."""
+
+
+@dataclass
+class TrainerOptions:
+    """How long to train and how often to publish, save and report."""
+
+    checkpoint: Path
+    """Where the checkpoint goes (its JSON sidecar next to it)."""
+    minutes: float | None = None
+    """Stop after this many minutes of this run."""
+    updates: int | None = None
+    """Stop after this many updates in this run."""
+    publish_every: int = 10
+    """Publish the actors every this many updates."""
+    checkpoint_every_s: float = 60.0
+    """Seconds between checkpoints."""
+    progress_every_s: float = 2.0
+    """Seconds between progress lines."""
+    idle_timeout_s: float = 60.0
+    """Stop when no frame arrives for this long."""
+    pace: bool = False
+    """Ask the training agent to pace acting to the updates (``pace_ticks`` of the weights)."""
+    extra_meta: dict[str, Any] = field(default_factory=dict)
+    """Keys added to every checkpoint's meta (command line, scenario source...)."""
+
+
+def emit(event: str, **values: Any) -> None:
+    """Print one JSON progress line on stdout."""
+    print(json.dumps({"event": event, **values}), flush=True)
+
+
+class Trainer:
+    """The online learning loop over one client's frame stream."""
+
+    def __init__(self, client: Client, learner: MADDPG | MARDPG, opts: TrainerOptions,
+                 counters: dict[str, Any] | None = None) -> None:
+        counters = counters or {}
+        self.client, self.learner, self.opts = client, learner, opts
+        self.hp: Hyperparameters = learner.hparams
+        info = client.info.engine
+        self.builder = ExperienceBuilder(learner, info)
+        self.stats = TrainStats(info.n_worlds, info.n_targets,
+                                episodes=int(counters.get("episodes", 0)))
+        self.publisher = WeightsPublisher(client.session, client.sim)
+        self.rng = np.random.default_rng([self.hp.seed, learner.updates])
+        self.ticks = int(counters.get("ticks", 0))
+        self.transitions0 = int(counters.get("transitions", 0))
+        self.version = int(counters.get("weights_version", -1))
+        self.seconds0 = float(counters.get("train_seconds", 0.0))
+        self.start = time.monotonic()
+        self.updates0 = learner.updates
+        self.owed, self.dropped = 0, 0
+        self.learning = False
+        """Whether warmup is over (updates are owed)."""
+        self.losses: dict[str, float] = {}
+
+    def pace_ticks(self) -> int:
+        """Ticks the agent may act per weights version: the ratio the hyperparameters set,
+        once updates run (0 during warmup or without pacing)."""
+        hp = self.hp
+        if not self.opts.pace or not self.learning:
+            return 0
+        return max(1, round(self.opts.publish_every * hp.update_every / hp.updates_per_step))
+
+    def publish(self) -> None:
+        """Publish the actors as the next weights version."""
+        self.version += 1
+        self.publisher.publish(weights_to_bytes(
+            self.client.sim, self.version, self.learner.algo, actor_arrays(self.learner),
+            self.hp.exploration_std(self.ticks), weights_config(self.learner),
+            self.pace_ticks()))
+
+    def ingest(self, frame: Frame) -> None:
+        """Store a frame's transitions and owe the updates its tick calls for."""
+        self.ticks += 1
+        self.stats.add(frame)
+        self.builder.add(frame)
+        if not self.learning and self.builder.transitions >= self.hp.warmup_steps:
+            self.learning = True
+            if self.opts.pace:
+                self.publish()   # pacing starts with the first update, not later
+        if self.learning and self.ticks % self.hp.update_every == 0:
+            self.owed += self.hp.updates_per_step
+            cap = 2 * max(self.hp.updates_per_step, self.opts.publish_every)
+            if self.owed > cap:
+                self.dropped += self.owed - cap
+                self.owed = cap
+
+    def update_once(self) -> None:
+        """One update on a sampled batch; publish when due."""
+        batch = self.builder.replay.sample(self.hp.samples_per_update, self.rng)
+        self.losses = self.learner.update(batch)
+        self.owed -= 1
+        if self.learner.updates % self.opts.publish_every == 0:
+            self.publish()
+
+    def counters(self) -> dict[str, Any]:
+        """Counters for checkpoints and progress lines (cumulative over resumed runs)."""
+        return {"ticks": self.ticks, "transitions": self.transitions0 + self.builder.transitions,
+                "episodes": self.stats.episodes, "weights_version": self.version,
+                "train_seconds": round(self.seconds0 + time.monotonic() - self.start, 2)}
+
+    def save(self) -> Path:
+        """Write the checkpoint atomically, with the engine facts and counters in meta."""
+        meta = {**meta_from_info(self.client.info.engine),
+                "n_worlds": self.client.info.engine.n_worlds, **self.opts.extra_meta,
+                **self.counters()}
+        path = save_checkpoint(self.opts.checkpoint, self.learner, self.hp, meta)
+        emit("checkpoint", path=str(path), updates=self.learner.updates)
+        return path
+
+    def progress(self, event: str = "progress") -> None:
+        """Emit one progress line."""
+        loss = {k: round(self.losses[k], 5) for k in ("critic_loss", "actor_loss")
+                if k in self.losses}
+        emit(event, **{**self.counters(), **self.stats.snapshot(self.learner.updates)},
+             updates=self.learner.updates, dropped_updates=self.dropped,
+             noise_std=round(self.hp.exploration_std(self.ticks), 4),
+             buffer=len(self.builder.replay), elapsed_s=round(time.monotonic() - self.start, 1),
+             **loss)
+
+    def done(self) -> bool:
+        """Whether the run's minutes or updates are used up."""
+        o = self.opts
+        return ((o.minutes is not None and time.monotonic() - self.start >= o.minutes * 60)
+                or (o.updates is not None and self.learner.updates - self.updates0 >= o.updates))
+
+    def _drain(self) -> bool:
+        """Ingest every queued frame (waiting briefly when idle); False if none came."""
+        frame = self.client.next_frame(timeout_s=0.0 if self.owed else 0.05)
+        got = frame is not None
+        while frame is not None:
+            self.ingest(frame)
+            frame = self.client.next_frame(timeout_s=0.0)
+        return got
+
+    def run(self, stop: threading.Event) -> None:
+        """Learn until a limit, a stop request or a silent server; checkpoint at the end."""
+        self.publish()
+        print(READY_LINE, flush=True)
+        last_frame = last_save = last_report = time.monotonic()
+        while not stop.is_set() and not self.done():
+            self.publisher.serve()
+            now = time.monotonic()
+            if self._drain():
+                last_frame = now
+            elif now - last_frame >= self.opts.idle_timeout_s:
+                log.info("no frame for %.0fs; stopping", self.opts.idle_timeout_s)
+                break
+            if self.owed > 0:
+                self.update_once()
+            if now - last_report >= self.opts.progress_every_s:
+                self.progress()
+                last_report = now
+            if now - last_save >= self.opts.checkpoint_every_s:
+                self.save()
+                last_save = now
+        self.save()
+        self.progress("done")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``acs-trainer``."""
+    p = argparse.ArgumentParser(prog="acs-trainer", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--sim", default="default", help="simulation id to learn from")
+    p.add_argument("--connect", default=None,
+                   help=f"Zenoh endpoint(s) of the server (env {CONNECT_ENV}; "
+                   f"default {DEFAULT_ENDPOINT})")
+    p.add_argument("--algo", choices=ALGOS, default="maddpg")
+    p.add_argument("--out", type=Path, default=Path("runs/train"),
+                   help="folder of the checkpoint (OUT/policy.pt)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a hyperparameter (repeatable; unknown keys refused)")
+    p.add_argument("--resume", type=Path, default=None, help="continue from this checkpoint")
+    p.add_argument("--minutes", type=float, default=None, help="stop after this many minutes")
+    p.add_argument("--updates", type=int, default=None, help="stop after this many updates")
+    p.add_argument("--publish-every", type=int, default=10, help="updates between publications")
+    p.add_argument("--checkpoint-every", type=float, default=60.0,
+                   help="seconds between checkpoints")
+    p.add_argument("--progress-every", type=float, default=2.0,
+                   help="seconds between progress lines")
+    p.add_argument("--idle-timeout", type=float, default=60.0,
+                   help="stop when no frame arrives for this many seconds")
+    p.add_argument("--scenario-source", default=None,
+                   help="scenario name or file the server was started with (kept in meta)")
+    p.add_argument("--pace", action="store_true",
+                   help="ask the training agent to pace acting to the updates")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING"))
+    return p
+
+
+def build_learner(args: argparse.Namespace, client: Client
+                  ) -> tuple[MADDPG | MARDPG, dict[str, Any]]:
+    """A fresh learner, or the resumed one and its counters; raises on unfit input."""
+    info = client.info.engine
+    overrides = parse_sets(args.set)
+    if args.resume is None:
+        hp = resolve(args.algo, overrides)
+        return make_learner(hp, info.n_agents, info.obs_size), {}
+    ckpt = load_checkpoint(args.resume)
+    check_compatible(ckpt.meta, info)
+    hp = resolve(args.algo, overrides, ckpt.hparams.to_dict())
+    learner = make_learner(hp, info.n_agents, info.obs_size)
+    learner.load_state_dict(ckpt.learner.state_dict())
+    counters = {k: ckpt.meta[k] for k in COUNTERS if k in ckpt.meta}
+    log.info("resuming %s at update %d", args.resume, learner.updates)
+    return learner, counters
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-trainer``."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s",
+                        stream=sys.stderr)
+    torch.set_num_threads(max(1, args.threads))
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        client = Client(sim=args.sim, connect=args.connect, agent="trainer", timeout_s=30.0)
+    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
+        print(f"acs-trainer: error: {exc}", file=sys.stderr)
+        return 2
+    with client:
+        try:
+            learner, counters = build_learner(args, client)
+        except (CheckpointError, ValueError) as exc:
+            print(f"acs-trainer: error: {exc}", file=sys.stderr)
+            return 2
+        extra = {"scenario_source": args.scenario_source or client.info.engine.scenario,
+                 "command": [Path(sys.argv[0]).name, *(argv or sys.argv[1:])]}
+        opts = TrainerOptions(
+            args.out / "policy.pt", minutes=args.minutes, updates=args.updates,
+            publish_every=args.publish_every, checkpoint_every_s=args.checkpoint_every,
+            progress_every_s=args.progress_every, idle_timeout_s=args.idle_timeout,
+            pace=args.pace, extra_meta=extra)
+        trainer = Trainer(client, learner, opts, counters)
+        try:
+            trainer.run(stop)
+        finally:
+            trainer.publisher.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

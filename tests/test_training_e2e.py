@@ -1,0 +1,108 @@
+"""End to end: acs-train (server, agent and trainer as real processes over Zenoh), acs-eval.
+
+Tiny runs only (a 50-step scenario, 4 worlds, small batches): they check the plumbing, not
+the learning. Every wait has a deadline; none synchronises with a sleep.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from agents.checkpoint import load_checkpoint
+from sim_server.config import SCENARIO_DIR
+
+TINY = ["--set", "batch_size=64", "--set", "warmup_steps=100", "--set", "buffer_size=2000",
+        "--worlds", "4", "--agents", "3", "--publish-every", "5", "--no-bar"]
+
+
+@pytest.fixture
+def scenario(tmp_path: Path) -> Path:
+    """The wargame with 50-step episodes."""
+    text = (SCENARIO_DIR / "wargame.toml").read_text()
+    path = tmp_path / "tiny.toml"
+    path.write_text(text.replace("max_steps = 1000", "max_steps = 50"))
+    return path
+
+
+def _train(*args: str) -> list[str]:
+    return [sys.executable, "-m", "agents.train_cli", *TINY, *args]
+
+
+def _versions(agent_log: Path) -> list[int]:
+    return [int(v) for v in re.findall(r"weights version (\d+) in use", agent_log.read_text())]
+
+
+def _wait_for_checkpoint(progress: Path, proc: subprocess.Popen, timeout_s: float) -> dict:
+    """The first checkpoint line with updates > 0 in progress.jsonl (polled, with a deadline)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, "acs-train exited early"
+        if progress.exists():
+            for line in progress.read_text().splitlines():
+                event = json.loads(line)
+                if event["event"] == "checkpoint" and event["updates"] > 0:
+                    return event
+        time.sleep(0.2)   # polling a file for an event, not synchronising on time
+    raise TimeoutError("no checkpoint with updates within the deadline")
+
+
+def test_mardpg_trains_and_eval_reads_the_checkpoint(scenario: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    done = subprocess.run(_train("--algo", "mardpg", "--scenario", str(scenario),
+                                 "--minutes", "2", "--updates", "150", "--out", str(out)),
+                          capture_output=True, text=True, timeout=150)
+    assert done.returncode == 0, done.stderr + done.stdout
+    ckpt = load_checkpoint(out / "policy.pt")
+    assert ckpt.hparams.algo == "mardpg" and ckpt.hparams.batch_size == 64
+    assert ckpt.learner.updates >= 150 and ckpt.meta["scenario_source"] == str(scenario)
+    assert json.loads((out / "hparams.json").read_text())["warmup_steps"] == 100
+    assert (out / "command.txt").read_text().startswith("acs-train ")
+    versions = _versions(out / "agent.log")
+    assert versions[0] == 0 and versions[-1] > 10 and versions == sorted(versions)
+
+    report = tmp_path / "eval.json"
+    done = subprocess.run([sys.executable, "-m", "agents.eval_cli", str(out / "policy.pt"),
+                           "--episodes", "4", "--worlds", "4", "--json", str(report)],
+                          capture_output=True, text=True, timeout=90)
+    assert done.returncode == 0, done.stderr + done.stdout
+    assert "| run | episodes |" in done.stdout
+    data = json.loads(report.read_text())
+    assert data["episodes"] >= 4 and data["steps_per_episode"] == 50
+    for key in ("arrivals_per_episode", "detections_per_episode", "success_rate"):
+        assert key in data
+
+
+def test_sigint_keeps_a_checkpoint_and_resume_continues(scenario: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_train("--algo", "maddpg", "--scenario", str(scenario), "--minutes",
+                                   "5", "--checkpoint-every", "1", "--out", str(out)),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        _wait_for_checkpoint(out / "progress.jsonl", proc, timeout_s=60)
+        proc.send_signal(signal.SIGINT)
+        output, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, output
+    first = load_checkpoint(out / "policy.pt")
+    assert first.learner.updates > 0
+
+    resumed = tmp_path / "resumed"
+    done = subprocess.run(_train("--algo", "maddpg", "--scenario", str(scenario),
+                                 "--minutes", "2", "--updates", "30", "--out", str(resumed),
+                                 "--resume", str(out / "policy.pt")),
+                          capture_output=True, text=True, timeout=150)
+    assert done.returncode == 0, done.stderr + done.stdout
+    second = load_checkpoint(resumed / "policy.pt")
+    assert second.learner.updates >= first.learner.updates + 30
+    assert second.meta["ticks"] > first.meta["ticks"]
+    assert second.meta["weights_version"] > first.meta["weights_version"]
