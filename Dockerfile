@@ -1,4 +1,5 @@
-# One image for every service of compose.yaml: server, agent, evaluator, visualiser.
+# One image for every service of compose.yaml: server, agent, trainer, evaluator, visualiser
+# (and acs-router for scale-out, docs/deploy.md).
 FROM python:3.11-slim
 ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1 PYTHONUNBUFFERED=1
 WORKDIR /app

@@ -1,6 +1,15 @@
-# The main job as containers: `docker compose up` starts the ACS-like server, an agent, the
-# evaluator and the Rerun recorder writing to ./runs. Every service talks to the server's
-# Zenoh router over the compose network; multicast scouting is off (Docker has none).
+# The ACS gateway as containers, one service per process, one image (Dockerfile).
+#
+#   docker compose up                   # main job: server, agent, evaluator, Rerun recorder
+#   docker compose --profile train up   # trains INSTEAD: server with K worlds, agent, trainer
+#   docker compose --profile eval up    # evaluates ${ACS_CHECKPOINT} (default runs/train)
+#
+# "Instead" works through .env, which sets COMPOSE_PROFILES=main: compose uses the profiles
+# given with --profile when there are any and COMPOSE_PROFILES only otherwise (compose-go
+# cli.WithDefaultProfiles), and every service here belongs to a profile. acs-up resolves
+# profiles, .env and ${VAR:-default} the same way (acs_bridge/compose.py). docs/deploy.md.
+# Every service talks to its server's Zenoh router over the compose network; multicast
+# scouting is off (Docker networks have none). ./runs holds checkpoints, reports, recordings.
 name: acs-gateway
 
 x-acs-service: &acs-service
@@ -11,24 +20,30 @@ x-acs-service: &acs-service
   volumes:
     - ./runs:/app/runs
 
+x-health: &health
+  interval: 5s
+  timeout: 5s
+  retries: 12
+  start_period: 10s
+
 services:
+  # -- main: fly the shipped (scripted) policy, evaluate it and record it ------------------
   server:
     <<: *acs-service
+    profiles: [main]
     command: ["acs-server", "--sim", "demo", "--scenario", "wargame", "--agents", "3",
               "--listen", "tcp/0.0.0.0:7447"]
     environment: {}
     ports:
       - "7447:7447"
     healthcheck:
+      <<: *health
       test: ["CMD", "python", "-m", "acs_bridge.health", "--sim", "demo",
              "--connect", "tcp/127.0.0.1:7447"]
-      interval: 5s
-      timeout: 5s
-      retries: 12
-      start_period: 10s
 
   evaluator:
     <<: *acs-service
+    profiles: [main]
     command: ["acs-evaluator", "--sim", "demo", "--episodes", "20",
               "--json", "runs/compose-eval.json"]
     depends_on:
@@ -37,6 +52,7 @@ services:
 
   visualiser:
     <<: *acs-service
+    profiles: [main]
     command: ["acs-viz", "--sim", "demo", "--save", "runs/compose.rrd"]
     depends_on:
       server:
@@ -44,6 +60,7 @@ services:
 
   agent:
     <<: *acs-service
+    profiles: [main]
     command: ["acs-agent", "--sim", "demo"]
     depends_on:
       server:
@@ -51,4 +68,77 @@ services:
       evaluator:
         condition: service_started
       visualiser:
+        condition: service_started
+
+  # -- train: K worlds, the trainer learning from their frames, its agent acting -----------
+  train-server:
+    <<: *acs-service
+    profiles: [train]
+    command: ["acs-server", "--sim", "train", "--scenario", "wargame", "--agents", "3",
+              "--worlds", "${ACS_TRAIN_WORLDS:-16}", "--command-timeout", "30",
+              "--listen", "tcp/0.0.0.0:7447"]
+    environment: {}
+    healthcheck:
+      <<: *health
+      test: ["CMD", "python", "-m", "acs_bridge.health", "--sim", "train",
+             "--connect", "tcp/127.0.0.1:7447"]
+
+  trainer:
+    <<: *acs-service
+    profiles: [train]
+    command: ["acs-trainer", "--sim", "train", "--algo", "${ACS_TRAIN_ALGO:-mardpg}",
+              "--out", "runs/train", "--minutes", "${ACS_TRAIN_MINUTES:-30}", "--pace",
+              "--scenario-source", "wargame"]
+    environment:
+      ACS_ZENOH_CONNECT: tcp/train-server:7447
+      ACS_TRAIN_SET: ${ACS_TRAIN_SET:-}
+    depends_on:
+      train-server:
+        condition: service_healthy
+
+  train-agent:
+    <<: *acs-service
+    profiles: [train]
+    command: ["acs-agent", "--sim", "train", "--train", "--idle-timeout", "60"]
+    environment:
+      ACS_ZENOH_CONNECT: tcp/train-server:7447
+    depends_on:
+      train-server:
+        condition: service_healthy
+      trainer:
+        condition: service_started
+
+  # -- eval: a checkpoint flown deterministically, Table-1 metrics as JSON -----------------
+  eval-server:
+    <<: *acs-service
+    profiles: [eval]
+    command: ["acs-server", "--sim", "eval", "--scenario", "wargame", "--agents", "3",
+              "--worlds", "8", "--seed", "12345", "--listen", "tcp/0.0.0.0:7447"]
+    environment: {}
+    healthcheck:
+      <<: *health
+      test: ["CMD", "python", "-m", "acs_bridge.health", "--sim", "eval",
+             "--connect", "tcp/127.0.0.1:7447"]
+
+  eval-evaluator:
+    <<: *acs-service
+    profiles: [eval]
+    command: ["acs-evaluator", "--sim", "eval", "--episodes", "${ACS_EVAL_EPISODES:-100}",
+              "--json", "runs/eval.json"]
+    environment:
+      ACS_ZENOH_CONNECT: tcp/eval-server:7447
+    depends_on:
+      eval-server:
+        condition: service_healthy
+
+  eval-agent:
+    <<: *acs-service
+    profiles: [eval]
+    command: ["acs-agent", "${ACS_CHECKPOINT:-runs/train/policy.pt}", "--sim", "eval"]
+    environment:
+      ACS_ZENOH_CONNECT: tcp/eval-server:7447
+    depends_on:
+      eval-server:
+        condition: service_healthy
+      eval-evaluator:
         condition: service_started

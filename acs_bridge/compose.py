@@ -4,11 +4,20 @@ compose.yaml stays the one source of truth for the service graph: a service's co
 environment, health check, ``depends_on`` and profiles are taken as written; only host names
 of other services are mapped to loopback (``tcp/server:7447`` -> ``tcp/127.0.0.1:7447``) and,
 on request, ports are remapped (so tests can run beside a real deployment).
+
+Like docker compose, the file is interpolated first (``${VAR}``, ``${VAR:-default}``,
+``${VAR-default}``, ``${VAR:?message}``, ``$$``) from the project environment: the ``.env``
+next to the file, overridden by the process environment (:func:`project_environment`).
+Active profiles are those given (``--profile``), or else ``COMPOSE_PROFILES`` of that
+environment (:func:`active_profiles`); ``*`` activates all. A service without ``profiles``
+is always active; one with profiles only when one of them is active.
 """
 
 from __future__ import annotations
 
+import os
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -104,18 +113,87 @@ def _healthcheck(raw: Any, rewrite) -> HealthCheck | None:
                        start_period_s=_duration(raw.get("start_period", "0s")))
 
 
-def load_services(path: Path, profiles: list[str] | None = None,
-                  ports: dict[int, int] | None = None) -> list[ServiceSpec]:
-    """The services of ``path`` active for ``profiles``, in dependency order."""
+def read_dotenv(path: Path) -> dict[str, str]:
+    """``KEY=VALUE`` lines of an env file (``#`` comments, optional quotes); {} if absent."""
+    if not path.exists():
+        return {}
+    values = {}
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        key, sep, value = line.removeprefix("export ").partition("=")
+        if not sep or not re.fullmatch(r"[A-Za-z_]\w*", key.strip()):
+            raise ComposeError(f"{path}:{number}: expected KEY=VALUE, got {line!r}")
+        value = value.strip()
+        if len(value) >= 2 and value[0] == value[-1] and value[0] in "\"'":
+            value = value[1:-1]
+        values[key.strip()] = value
+    return values
+
+
+def project_environment(path: Path, overrides: Mapping[str, str] | None = None
+                        ) -> dict[str, str]:
+    """Variables compose would interpolate ``path`` with: ``.env`` beside it, then the
+    process environment on top, then ``overrides`` (``acs-up --env``)."""
+    return {**read_dotenv(Path(path).parent / ".env"), **os.environ, **(overrides or {})}
+
+
+def active_profiles(profiles: list[str] | None, env: Mapping[str, str]) -> set[str]:
+    """The given profiles if any, else those of ``COMPOSE_PROFILES`` (comma-separated)."""
+    chosen = profiles or env.get("COMPOSE_PROFILES", "").split(",")
+    return {p.strip() for p in chosen if p.strip()}
+
+
+_VARIABLE = re.compile(r"\$(?:(\$)|\{(\w+)(?:(:?[-?])([^}]*))?\}|(\w+))")
+
+
+def interpolate(value: Any, env: Mapping[str, str]) -> Any:
+    """``value`` (a parsed YAML tree) with compose's ``$`` substitutions applied."""
+    if isinstance(value, dict):
+        return {k: interpolate(v, env) for k, v in value.items()}
+    if isinstance(value, list):
+        return [interpolate(v, env) for v in value]
+    if not isinstance(value, str):
+        return value
+
+    def substitute(match: re.Match) -> str:
+        dollar, name, op, arg, bare = match.groups()
+        if dollar:
+            return "$"
+        name = name or bare
+        current = env.get(name)
+        missing = current is None or (op is not None and op.startswith(":") and not current)
+        if op is not None and op.endswith("?") and missing:
+            raise ComposeError(f"variable {name} is required: {arg or 'not set'}")
+        if op is not None and op.endswith("-") and missing:
+            return arg
+        return current or ""
+
+    return _VARIABLE.sub(substitute, value)
+
+
+def load_document(path: Path, env: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """The interpolated compose document of ``path`` (env: :func:`project_environment`)."""
     try:
-        document = yaml.safe_load(Path(path).read_text())
+        document = yaml.safe_load(Path(path).read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ComposeError(f"cannot read {path}: {exc}") from None
-    services = (document or {}).get("services") or {}
+    return interpolate(document, project_environment(path) if env is None else env)
+
+
+def load_services(path: Path, profiles: list[str] | None = None,
+                  ports: dict[int, int] | None = None,
+                  env: Mapping[str, str] | None = None) -> list[ServiceSpec]:
+    """The services of ``path`` active for ``profiles`` (none given: ``COMPOSE_PROFILES``),
+    in dependency order; ``env`` defaults to :func:`project_environment`."""
+    env = project_environment(path) if env is None else env
+    services = load_document(path, env).get("services") or {}
     if not services:
         raise ComposeError(f"{path} defines no services")
+    chosen = active_profiles(profiles, env)
     active = {name: s for name, s in services.items()
-              if not s.get("profiles") or set(s["profiles"]) & set(profiles or [])}
+              if not s.get("profiles") or "*" in chosen or set(s["profiles"]) & chosen}
     rewrite = _mapper(list(services), ports or {})
     specs: dict[str, ServiceSpec] = {}
     for name, s in active.items():
@@ -128,7 +206,7 @@ def load_services(path: Path, profiles: list[str] | None = None,
                 raise ComposeError(f"service {name!r} depends on unknown service {dep!r}")
             if dep not in active:
                 raise ComposeError(f"service {name!r} depends on {dep!r}, which is not in "
-                                   f"the profiles {profiles or []}")
+                                   f"the profiles {sorted(chosen)}")
         specs[name] = ServiceSpec(
             name=name, command=[rewrite(str(c)) for c in command],
             environment={k: rewrite(v) for k, v in _environment(s.get("environment")).items()},

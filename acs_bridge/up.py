@@ -1,8 +1,9 @@
 """``acs-up``: run compose.yaml's services as local processes, for machines without Docker.
 
-    acs-up                         # the default profile, until Ctrl-C
-    acs-up --profile train         # add the services of a profile
+    acs-up                         # COMPOSE_PROFILES of .env (main), until Ctrl-C
+    acs-up --profile train         # the train profile instead (as docker compose does)
     acs-up --until evaluator       # stop everything once the evaluator exits
+    acs-up --profile train --env ACS_TRAIN_MINUTES=1   # set a ${VAR} of compose.yaml
 
 Same command lines and environment as the containers; other services' host names map to
 127.0.0.1. Services start in ``depends_on`` order, waiting on health checks where the
@@ -22,7 +23,13 @@ import threading
 import time
 from pathlib import Path
 
-from acs_bridge.compose import ComposeError, HealthCheck, ServiceSpec, load_services
+from acs_bridge.compose import (
+    ComposeError,
+    HealthCheck,
+    ServiceSpec,
+    load_services,
+    project_environment,
+)
 
 
 def resolve(program: str) -> str:
@@ -136,17 +143,31 @@ def _port_map(items: list[str]) -> dict[int, int]:
     return ports
 
 
+def _env_overrides(items: list[str]) -> dict[str, str]:
+    env = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ComposeError(f"--env takes KEY=VALUE, got {item!r}")
+        env[key] = value
+    return env
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-up``."""
     p = argparse.ArgumentParser(prog="acs-up", description=__doc__.splitlines()[0])
     p.add_argument("-f", "--file", type=Path, default=Path("compose.yaml"))
-    p.add_argument("--profile", action="append", default=[], help="also run this profile")
+    p.add_argument("--profile", action="append", default=[],
+                   help="run this profile (repeatable; default: COMPOSE_PROFILES of .env)")
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                   help="set a variable compose.yaml interpolates (over .env and the shell)")
     p.add_argument("--until", default=None, help="stop everything when this service exits")
     p.add_argument("--port", action="append", default=[], metavar="OLD=NEW",
                    help="run with port OLD remapped to NEW (repeatable)")
     args = p.parse_args(argv)
     try:
-        services = load_services(args.file, args.profile, _port_map(args.port))
+        env = project_environment(args.file, _env_overrides(args.env))
+        services = load_services(args.file, args.profile, _port_map(args.port), env)
         if args.until is not None and args.until not in {s.name for s in services}:
             raise ComposeError(f"--until names {args.until!r}, which is not a running service")
         for spec in services:

@@ -29,20 +29,32 @@ from agents.maddpg import MADDPG, MARDPG
 from agents.replay import ReplayBuffer, SequenceReplay
 
 
-def make_replay(hp: Hyperparameters, info: EngineInfo) -> ReplayBuffer | SequenceReplay:
-    """The replay buffer ``hp.algo`` learns from, sized by ``hp.buffer_size``."""
+def make_replay(hp: Hyperparameters, info: EngineInfo,
+                n_worlds: int | None = None) -> ReplayBuffer | SequenceReplay:
+    """The replay buffer ``hp.algo`` learns from, sized by ``hp.buffer_size``, with a
+    sequence ring per world (``n_worlds``, default the engine's; more when several
+    simulations share the buffer)."""
     if hp.algo == "mardpg":
-        return SequenceReplay(hp.buffer_size, info.n_worlds, info.n_agents, info.obs_size,
+        return SequenceReplay(hp.buffer_size, n_worlds or info.n_worlds, info.n_agents,
+                              info.obs_size,
                               hp.lstm_hidden, hp.seq_len, hp.burn_in)
     return ReplayBuffer(hp.buffer_size, info.n_agents, info.obs_size)
 
 
 class ExperienceBuilder:
-    """Feeds frames in; fills :attr:`replay` with the transitions they imply."""
+    """Feeds frames of one simulation in; fills :attr:`replay` with the transitions they imply.
 
-    def __init__(self, learner: MADDPG | MARDPG, info: EngineInfo) -> None:
+    Several builders (one per simulation) may share one ``replay``: each then owns the
+    sequence rings ``world_offset .. world_offset + n_worlds - 1``, so transitions of
+    different (sim, world) pairs never mix.
+    """
+
+    def __init__(self, learner: MADDPG | MARDPG, info: EngineInfo,
+                 replay: ReplayBuffer | SequenceReplay | None = None,
+                 world_offset: int = 0) -> None:
         self.learner, self.info = learner, info
-        self.replay = make_replay(learner.hparams, info)
+        self.replay = replay if replay is not None else make_replay(learner.hparams, info)
+        self.world_offset = world_offset
         self.prev: Frame | None = None
         self.gaps = 0
         """Tick gaps seen (the first frame not counted)."""
@@ -70,8 +82,8 @@ class ExperienceBuilder:
 
     def _break_all(self) -> None:
         if isinstance(self.replay, SequenceReplay):
-            for world in range(self.replay.n_worlds):
-                self.replay.break_episode(world)
+            for world in range(self.info.n_worlds):
+                self.replay.break_episode(self.world_offset + world)
 
     def _store(self, prev: Frame, frame: Frame) -> int:
         s = frame.state
@@ -85,7 +97,7 @@ class ExperienceBuilder:
         if isinstance(self.replay, SequenceReplay):
             obs, act, rew, nxt, term, trunc = columns
             self.replay.add(obs, self._h_in[live], act, rew, nxt, self._h_out[live], term,
-                            trunc, worlds=live)
+                            trunc, worlds=live + self.world_offset)
         else:
             self.replay.add(*columns)
         return int(live.size)

@@ -15,6 +15,16 @@ Every ``--publish-every`` updates it publishes the actors on ``acs/<sim>/weights
 ``OUT/policy.pt`` atomically every ``--checkpoint-every`` seconds and at exit (limits
 reached, SIGINT/SIGTERM, silent server).
 
+Several simulations (``--sim a,b,c`` or ``--sim`` repeated; scale-out, docs/deploy.md): one
+client per sim on one Zenoh session, one :class:`~agents.experience.ExperienceBuilder` per
+sim sharing the replay buffer (each owning its sims' worlds, so transitions of different
+(sim, world) pairs never mix), and the same weights published on every ``acs/<sim>/weights``
+(each message names its sim), so agents need no change. The engines must agree on agents,
+observation layout and speed range. ``ticks`` counts frames of all sims; with ``--pace``
+each agent's ``pace_ticks`` is divided by the number of sims.
+``ACS_TRAIN_SET`` (environment; ``KEY=VALUE`` items separated by commas or spaces) adds
+``--set`` overrides before the command line's, for launchers such as compose.yaml.
+
 ``--resume CKPT`` continues a run: weights, targets, optimisers, update count and counters
 (ticks for the noise schedule, episodes, weights version). The replay buffer is not saved:
 a resumed run refills it (``warmup_steps`` again) before it updates.
@@ -27,6 +37,7 @@ mean_reward, arrivals, detections, updates, updates_per_s, weights_version, nois
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import signal
@@ -50,13 +61,11 @@ from agents.checkpoint import (
     meta_from_info,
     save_checkpoint,
 )
-from agents.experience import ExperienceBuilder
 from agents.hparams import ALGOS, Hyperparameters
 from agents.maddpg import MADDPG, MARDPG, make_learner
 from agents.overrides import parse_sets, resolve
 from agents.policy import actor_arrays, weights_config
-from agents.train_stats import TrainStats
-from agents.weights_link import WeightsPublisher
+from agents.sim_feeds import SimFeed, env_sets, make_feeds, open_clients, sim_ids
 
 log = logging.getLogger("acs.trainer")
 
@@ -97,18 +106,15 @@ def emit(event: str, **values: Any) -> None:
 
 
 class Trainer:
-    """The online learning loop over one client's frame stream."""
+    """The online learning loop over the frame streams of one or more simulations."""
 
-    def __init__(self, client: Client, learner: MADDPG | MARDPG, opts: TrainerOptions,
+    def __init__(self, clients: list[Client], learner: MADDPG | MARDPG, opts: TrainerOptions,
                  counters: dict[str, Any] | None = None) -> None:
         counters = counters or {}
-        self.client, self.learner, self.opts = client, learner, opts
+        self.client, self.learner, self.opts = clients[0], learner, opts
         self.hp: Hyperparameters = learner.hparams
-        info = client.info.engine
-        self.builder = ExperienceBuilder(learner, info)
-        self.stats = TrainStats(info.n_worlds, info.n_targets,
-                                episodes=int(counters.get("episodes", 0)))
-        self.publisher = WeightsPublisher(client.session, client.sim)
+        self.feeds = make_feeds(clients, learner, int(counters.get("episodes", 0)))
+        self.replay = self.feeds[0].builder.replay
         self.rng = np.random.default_rng([self.hp.seed, learner.updates])
         self.ticks = int(counters.get("ticks", 0))
         self.transitions0 = int(counters.get("transitions", 0))
@@ -127,22 +133,29 @@ class Trainer:
         hp = self.hp
         if not self.opts.pace or not self.learning:
             return 0
-        return max(1, round(self.opts.publish_every * hp.update_every / hp.updates_per_step))
+        return max(1, round(self.opts.publish_every * hp.update_every / hp.updates_per_step
+                            / len(self.feeds)))
 
     def publish(self) -> None:
         """Publish the actors as the next weights version."""
         self.version += 1
-        self.publisher.publish(weights_to_bytes(
-            self.client.sim, self.version, self.learner.algo, actor_arrays(self.learner),
-            self.hp.exploration_std(self.ticks), weights_config(self.learner),
-            self.pace_ticks()))
+        arrays, config = actor_arrays(self.learner), weights_config(self.learner)
+        std, pace = self.hp.exploration_std(self.ticks), self.pace_ticks()
+        for feed in self.feeds:
+            feed.publisher.publish(weights_to_bytes(
+                feed.client.sim, self.version, self.learner.algo, arrays, std, config, pace))
 
-    def ingest(self, frame: Frame) -> None:
+    @property
+    def transitions(self) -> int:
+        """Transitions stored in this run, over all sims."""
+        return sum(f.builder.transitions for f in self.feeds)
+
+    def ingest(self, feed: SimFeed, frame: Frame) -> None:
         """Store a frame's transitions and owe the updates its tick calls for."""
         self.ticks += 1
-        self.stats.add(frame)
-        self.builder.add(frame)
-        if not self.learning and self.builder.transitions >= self.hp.warmup_steps:
+        feed.stats.add(frame)
+        feed.builder.add(frame)
+        if not self.learning and self.transitions >= self.hp.warmup_steps:
             self.learning = True
             if self.opts.pace:
                 self.publish()   # pacing starts with the first update, not later
@@ -155,7 +168,7 @@ class Trainer:
 
     def update_once(self) -> None:
         """One update on a sampled batch; publish when due."""
-        batch = self.builder.replay.sample(self.hp.samples_per_update, self.rng)
+        batch = self.replay.sample(self.hp.samples_per_update, self.rng)
         self.losses = self.learner.update(batch)
         self.owed -= 1
         if self.learner.updates % self.opts.publish_every == 0:
@@ -163,14 +176,16 @@ class Trainer:
 
     def counters(self) -> dict[str, Any]:
         """Counters for checkpoints and progress lines (cumulative over resumed runs)."""
-        return {"ticks": self.ticks, "transitions": self.transitions0 + self.builder.transitions,
-                "episodes": self.stats.episodes, "weights_version": self.version,
+        return {"ticks": self.ticks, "transitions": self.transitions0 + self.transitions,
+                "episodes": sum(f.stats.episodes for f in self.feeds),
+                "weights_version": self.version,
                 "train_seconds": round(self.seconds0 + time.monotonic() - self.start, 2)}
 
     def save(self) -> Path:
         """Write the checkpoint atomically, with the engine facts and counters in meta."""
         meta = {**meta_from_info(self.client.info.engine),
-                "n_worlds": self.client.info.engine.n_worlds, **self.opts.extra_meta,
+                "n_worlds": self.client.info.engine.n_worlds,
+                "sims": [f.client.sim for f in self.feeds], **self.opts.extra_meta,
                 **self.counters()}
         path = save_checkpoint(self.opts.checkpoint, self.learner, self.hp, meta)
         emit("checkpoint", path=str(path), updates=self.learner.updates)
@@ -180,10 +195,15 @@ class Trainer:
         """Emit one progress line."""
         loss = {k: round(self.losses[k], 5) for k in ("critic_loss", "actor_loss")
                 if k in self.losses}
-        emit(event, **{**self.counters(), **self.stats.snapshot(self.learner.updates)},
+        snaps = [f.stats.snapshot(self.learner.updates) for f in self.feeds]
+        per_sim = {f.client.sim: {"transitions": f.builder.transitions,
+                                  "episodes": f.stats.episodes,
+                                  "mean_reward": snap["mean_reward"]}
+                   for f, snap in zip(self.feeds, snaps, strict=True)}
+        emit(event, **{**snaps[0], **self.counters()}, sims=per_sim,
              updates=self.learner.updates, dropped_updates=self.dropped,
              noise_std=round(self.hp.exploration_std(self.ticks), 4),
-             buffer=len(self.builder.replay), elapsed_s=round(time.monotonic() - self.start, 1),
+             buffer=len(self.replay), elapsed_s=round(time.monotonic() - self.start, 1),
              **loss)
 
     def done(self) -> bool:
@@ -193,12 +213,16 @@ class Trainer:
                 or (o.updates is not None and self.learner.updates - self.updates0 >= o.updates))
 
     def _drain(self) -> bool:
-        """Ingest every queued frame (waiting briefly when idle); False if none came."""
-        frame = self.client.next_frame(timeout_s=0.0 if self.owed else 0.05)
-        got = frame is not None
-        while frame is not None:
-            self.ingest(frame)
-            frame = self.client.next_frame(timeout_s=0.0)
+        """Ingest every queued frame of every sim (waiting up to 50 ms in all when no update
+        is owed); False if none came."""
+        got = False
+        wait = 0.0 if self.owed else 0.05 / len(self.feeds)
+        for feed in self.feeds:
+            frame = feed.client.next_frame(timeout_s=wait)
+            while frame is not None:
+                got = True
+                self.ingest(feed, frame)
+                frame = feed.client.next_frame(timeout_s=0.0)
         return got
 
     def run(self, stop: threading.Event) -> None:
@@ -207,7 +231,8 @@ class Trainer:
         print(READY_LINE, flush=True)
         last_frame = last_save = last_report = time.monotonic()
         while not stop.is_set() and not self.done():
-            self.publisher.serve()
+            for feed in self.feeds:
+                feed.publisher.serve()
             now = time.monotonic()
             if self._drain():
                 last_frame = now
@@ -230,7 +255,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-trainer``."""
     p = argparse.ArgumentParser(prog="acs-trainer", description=__doc__.splitlines()[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--sim", default="default", help="simulation id to learn from")
+    p.add_argument("--sim", action="append", default=None,
+                   help="simulation id(s) to learn from: a,b,c or repeated (default: default)")
     p.add_argument("--connect", default=None,
                    help=f"Zenoh endpoint(s) of the server (env {CONNECT_ENV}; "
                    f"default {DEFAULT_ENDPOINT})")
@@ -262,7 +288,7 @@ def build_learner(args: argparse.Namespace, client: Client
                   ) -> tuple[MADDPG | MARDPG, dict[str, Any]]:
     """A fresh learner, or the resumed one and its counters; raises on unfit input."""
     info = client.info.engine
-    overrides = parse_sets(args.set)
+    overrides = parse_sets([*env_sets(), *args.set])
     if args.resume is None:
         hp = resolve(args.algo, overrides)
         return make_learner(hp, info.n_agents, info.obs_size), {}
@@ -276,6 +302,30 @@ def build_learner(args: argparse.Namespace, client: Client
     return learner, counters
 
 
+def _run(args: argparse.Namespace, clients: list[Client], argv: list[str] | None,
+         stop: threading.Event) -> int:
+    """Build the learner for ``clients`` and train until done; the exit status."""
+    try:
+        learner, counters = build_learner(args, clients[0])
+        extra = {"scenario_source": args.scenario_source or clients[0].info.engine.scenario,
+                 "command": [Path(sys.argv[0]).name, *(argv or sys.argv[1:])]}
+        opts = TrainerOptions(
+            args.out / "policy.pt", minutes=args.minutes, updates=args.updates,
+            publish_every=args.publish_every, checkpoint_every_s=args.checkpoint_every,
+            progress_every_s=args.progress_every, idle_timeout_s=args.idle_timeout,
+            pace=args.pace, extra_meta=extra)
+        trainer = Trainer(clients, learner, opts, counters)
+    except (CheckpointError, ValueError) as exc:
+        print(f"acs-trainer: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        trainer.run(stop)
+    finally:
+        for feed in trainer.feeds:
+            feed.publisher.close()
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-trainer``."""
     args = build_parser().parse_args(argv)
@@ -285,30 +335,13 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    try:
-        client = Client(sim=args.sim, connect=args.connect, agent="trainer", timeout_s=30.0)
-    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
-        print(f"acs-trainer: error: {exc}", file=sys.stderr)
-        return 2
-    with client:
+    with contextlib.ExitStack() as stack:
         try:
-            learner, counters = build_learner(args, client)
-        except (CheckpointError, ValueError) as exc:
+            clients = open_clients(stack, sim_ids(args.sim), args.connect)
+        except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
             print(f"acs-trainer: error: {exc}", file=sys.stderr)
             return 2
-        extra = {"scenario_source": args.scenario_source or client.info.engine.scenario,
-                 "command": [Path(sys.argv[0]).name, *(argv or sys.argv[1:])]}
-        opts = TrainerOptions(
-            args.out / "policy.pt", minutes=args.minutes, updates=args.updates,
-            publish_every=args.publish_every, checkpoint_every_s=args.checkpoint_every,
-            progress_every_s=args.progress_every, idle_timeout_s=args.idle_timeout,
-            pace=args.pace, extra_meta=extra)
-        trainer = Trainer(client, learner, opts, counters)
-        try:
-            trainer.run(stop)
-        finally:
-            trainer.publisher.close()
-    return 0
+        return _run(args, clients, argv, stop)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,55 @@
+"""``acs-router``: a standalone Zenoh router (there is no ``zenohd`` here) for scale-out.
+
+    acs-router --listen tcp/0.0.0.0:7446                          # the hub
+    acs-router --listen tcp/0.0.0.0:7446 --connect tcp/hub:7446   # a second host's router
+
+A Python session in ``router`` mode, multicast scouting off, listening on ``--listen`` (env
+``ACS_ZENOH_LISTEN``; default tcp/127.0.0.1:7447) and joining the routers of ``--connect``
+(never from the environment: see :func:`acs_bridge.session.session_config`). Servers join it
+with ``acs-server --connect``; agents, trainers and evaluators connect to it as clients.
+Prints ``router: ready`` once listening and runs until SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+
+from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
+
+READY_LINE = "router: ready"
+"""Printed on stdout once the router listens."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-router``."""
+    p = argparse.ArgumentParser(prog="acs-router", description=__doc__.splitlines()[0])
+    p.add_argument("--listen", default=None,
+                   help=f"endpoint(s) to listen on, comma-separated (env {LISTEN_ENV}; "
+                   f"default {DEFAULT_ENDPOINT})")
+    p.add_argument("--connect", default=None,
+                   help="endpoint(s) of other routers to join, comma-separated")
+    args = p.parse_args(argv)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        session = open_router(listen=args.listen, connect=args.connect)
+    except Exception as exc:  # zenoh raises ZError for busy or malformed endpoints
+        print(f"acs-router: error: cannot open Zenoh router: {exc}", file=sys.stderr)
+        return 2
+    listen = args.listen or os.environ.get(LISTEN_ENV) or DEFAULT_ENDPOINT
+    print(f"{READY_LINE} on {listen} (zid {session.zid()})", file=sys.stderr, flush=True)
+    print(READY_LINE, flush=True)
+    try:
+        stop.wait()
+    finally:
+        session.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

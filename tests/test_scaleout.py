@@ -1,0 +1,96 @@
+"""Scale-out over loopback: a router, 3 servers joined to it, their 3 training agents and ONE
+trainer learning from all of them, each a separate process. Waits on lines, with deadlines."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from acs_bridge.client import Client
+from acs_bridge.router import READY_LINE as ROUTER_READY
+from acs_bridge.session import free_loopback_endpoint
+from agents.checkpoint import load_checkpoint
+from agents.procs import module, stop_all, wait_for_line
+from agents.trainer import READY_LINE as TRAINER_READY
+
+SIMS = ("s0", "s1", "s2")
+
+
+@pytest.fixture
+def procs() -> Iterator[list[subprocess.Popen]]:
+    """Processes to SIGTERM (then kill) at teardown, last started first."""
+    started: list[subprocess.Popen] = []
+    yield started
+    stop_all(started)
+
+
+def start_router(procs: list[subprocess.Popen], listen: str, *args: str) -> subprocess.Popen:
+    """``acs-router`` on ``listen``, once it says it is ready."""
+    proc = subprocess.Popen(module("acs_bridge.router", "--listen", listen, *args),
+                            stdout=subprocess.PIPE, text=True)
+    procs.append(proc)
+    wait_for_line(proc, ROUTER_READY, timeout_s=30)
+    return proc
+
+
+def start_servers(procs: list[subprocess.Popen], router: str, sims: tuple[str, ...],
+                  *args: str) -> dict[str, str]:
+    """One server per sim, each on its own port, joined to ``router``; waits until each
+    answers ``info`` through the router; returns each sim's own endpoint."""
+    own = {sim: free_loopback_endpoint() for sim in sims}
+    for sim in sims:
+        procs.append(subprocess.Popen(module(
+            "sim_server", "--listen", own[sim], "--connect", router, "--sim", sim,
+            "--worlds", "2", "--command-timeout", "30", "--log-level", "WARNING", *args)))
+    for sim in sims:
+        with Client(sim=sim, connect=router, agent="probe", timeout_s=30):
+            pass
+    return own
+
+
+def test_one_trainer_learns_from_three_servers_through_a_router(
+        procs: list[subprocess.Popen], tmp_path: Path) -> None:
+    router = free_loopback_endpoint()
+    start_router(procs, router)
+    own = start_servers(procs, router, SIMS)
+    trainer = subprocess.Popen(module(
+        "agents.trainer", "--sim", ",".join(SIMS), "--connect", router, "--algo", "maddpg",
+        "--set", "warmup_steps=60", "--set", "batch_size=32", "--set", "buffer_size=2000",
+        "--publish-every", "5", "--updates", "40", "--minutes", "2", "--out",
+        str(tmp_path / "run")), stdout=subprocess.PIPE, text=True)
+    procs.append(trainer)
+    wait_for_line(trainer, TRAINER_READY, timeout_s=60)
+    logs = {sim: tmp_path / f"agent-{sim}.log" for sim in SIMS}
+    for sim in SIMS:
+        # the last agent sits next to its server (as on a separate host), the others use
+        # the router: weights reach both through the router network
+        connect = own[sim] if sim == SIMS[-1] else router
+        with logs[sim].open("w") as log:
+            procs.append(subprocess.Popen(module(
+                "agents.act", "--sim", sim, "--connect", connect, "--agent", f"a{sim}",
+                "--train", "--idle-timeout", "60"), stdout=log, stderr=subprocess.STDOUT))
+    output, _ = trainer.communicate(timeout=120)
+    assert trainer.returncode == 0, output
+    done = [json.loads(line) for line in output.splitlines() if line.startswith("{")][-1]
+    assert done["event"] == "done" and done["updates"] >= 40
+    for sim in SIMS:
+        assert done["sims"][sim]["transitions"] > 0, done["sims"]
+    ckpt = load_checkpoint(tmp_path / "run" / "policy.pt")
+    assert ckpt.meta["sims"] == list(SIMS)
+    stop_all(procs)
+    for sim in SIMS:
+        versions = [int(v) for v in re.findall(r"weights version (\d+) in use",
+                                                logs[sim].read_text())]
+        assert versions and max(versions) > 0, (sim, logs[sim].read_text()[-2000:])
+
+
+def test_trainer_refuses_a_sim_named_twice() -> None:
+    done = subprocess.run(module("agents.trainer", "--sim", "a,a", "--connect",
+                                 free_loopback_endpoint()), capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 2 and "twice" in done.stderr

@@ -1,0 +1,155 @@
+"""Every long-running process exits on SIGTERM within 10 s, leaving what it writes intact.
+
+Each case starts what the process needs (a server, an agent), waits for a line showing the
+process is at work (with a deadline, never a sleep), SIGTERMs it and checks its exit code and
+its file: checkpoint readable, evaluation JSON valid, recording verified by ``acs-replay``.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from acs_bridge.client import Client
+from acs_bridge.session import free_loopback_endpoint
+from agents.checkpoint import load_checkpoint
+from agents.procs import module, stop_all
+from sim_server.config import SCENARIO_DIR
+
+SIM = "term"
+
+
+def wait_for_text(proc: subprocess.Popen, wanted: Callable[[str], bool],
+                  timeout_s: float = 60.0) -> str:
+    """Read ``proc``'s (merged) output until a line satisfies ``wanted``; return that line."""
+    deadline = time.monotonic() + timeout_s
+    assert proc.stdout is not None
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line and proc.poll() is not None:
+            raise RuntimeError(f"{proc.args} exited with {proc.returncode} before the line")
+        if wanted(line):
+            return line
+    raise TimeoutError(f"{proc.args} did not print the line within {timeout_s:g}s")
+
+
+class Rig:
+    """A server on a free endpoint plus helpers to start processes against it."""
+
+    def __init__(self, tmp: Path) -> None:
+        self.tmp, self.endpoint = tmp, free_loopback_endpoint()
+        self.procs: list[subprocess.Popen] = []
+        scenario = tmp / "tiny.toml"
+        scenario.write_text((SCENARIO_DIR / "wargame.toml").read_text()
+                            .replace("max_steps = 1000", "max_steps = 20"))
+        self.scenario = scenario
+
+    def start(self, name: str, *args: str, piped: bool = False) -> subprocess.Popen:
+        """``python -m name args`` (output piped and merged if ``piped``)."""
+        out = subprocess.PIPE if piped else subprocess.DEVNULL
+        proc = subprocess.Popen(module(name, *args), stdout=out, stderr=subprocess.STDOUT,
+                                text=True)
+        self.procs.append(proc)
+        return proc
+
+    def server(self, piped: bool = False) -> subprocess.Popen:
+        """The server, once its ``info`` answers."""
+        proc = self.start("sim_server", "--listen", self.endpoint, "--sim", SIM, "--scenario",
+                          str(self.scenario), "--worlds", "2", "--command-timeout", "30",
+                          piped=piped)
+        with Client(sim=SIM, connect=self.endpoint, agent="probe", timeout_s=30):
+            pass
+        return proc
+
+    def client_args(self) -> list[str]:
+        """``--sim`` and ``--connect`` of every client process."""
+        return ["--sim", SIM, "--connect", self.endpoint]
+
+
+@pytest.fixture
+def rig(tmp_path: Path) -> Iterator[Rig]:
+    """A :class:`Rig`; every process it started is stopped at teardown."""
+    r = Rig(tmp_path)
+    yield r
+    stop_all(r.procs)
+
+
+def case_router(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
+    proc = rig.start("acs_bridge.router", "--listen", rig.endpoint, piped=True)
+    wait_for_text(proc, lambda line: line.strip() == "router: ready")
+    return proc, lambda: None
+
+
+def case_server(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
+    return rig.server(piped=True), lambda: None
+
+
+def case_agent(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
+    rig.server()
+    proc = rig.start("agents.act", *rig.client_args(), piped=True)
+    wait_for_text(proc, lambda line: "greedy policy" in line)
+    return proc, lambda: None
+
+
+def case_evaluator(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
+    rig.server()
+    report = rig.tmp / "eval.json"
+    proc = rig.start("agents.evaluator", *rig.client_args(), "--json", str(report), piped=True)
+    wait_for_text(proc, lambda line: line.strip() == "evaluator: listening")
+    rig.start("agents.act", *rig.client_args())
+    wait_for_text(proc, lambda line: "acs.evaluator episode" in line)
+    return proc, lambda: json.loads(report.read_text())["episodes"] >= 1 or pytest.fail()
+
+
+def case_visualiser(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
+    rig.server()
+    rig.start("agents.act", *rig.client_args())
+    recording = rig.tmp / "term.rrd"
+    proc = rig.start("agents.viz.cli", "--sim", SIM, "--endpoint", rig.endpoint, "--save",
+                     str(recording), "--nice", "0", piped=True)
+    wait_for_text(proc, lambda line: "acs-viz: following" in line)
+
+    def check() -> None:
+        verify = subprocess.run(module("agents.viz.replay", str(recording), "--verify"),
+                                capture_output=True, text=True, timeout=60)
+        assert verify.returncode == 0, verify.stdout + verify.stderr
+
+    return proc, check
+
+
+def case_trainer(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
+    rig.server()
+    out = rig.tmp / "run"
+    proc = rig.start("agents.trainer", *rig.client_args(), "--algo", "maddpg", "--set",
+                     "warmup_steps=40", "--set", "batch_size=16", "--set", "buffer_size=1000",
+                     "--progress-every", "0.3", "--checkpoint-every", "600", "--out", str(out),
+                     piped=True)
+    wait_for_text(proc, lambda line: line.strip() == "trainer: ready")
+    rig.start("agents.act", *rig.client_args(), "--train")
+    wait_for_text(proc, lambda line: line.startswith("{") and json.loads(line)["updates"] > 0)
+    return proc, lambda: load_checkpoint(out / "policy.pt").learner.updates > 0 or pytest.fail()
+
+
+CASES = {"router": case_router, "server": case_server, "agent": case_agent,
+         "evaluator": case_evaluator, "visualiser": case_visualiser, "trainer": case_trainer}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_sigterm_stops_the_process_within_10s_and_its_file_is_intact(rig: Rig,
+                                                                     name: str) -> None:
+    proc, check = CASES[name](rig)
+    started = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    output, _ = proc.communicate(timeout=10)
+    took = time.monotonic() - started
+    assert proc.returncode == 0, output[-2000:]
+    assert took < 10, f"{name} took {took:.1f}s to stop"
+    check()
+    print(f"{name} stopped in {took:.2f}s", file=sys.stderr)
