@@ -1,0 +1,21 @@
+"""The README's main job: acs-demo runs server, agent, evaluator and recorder end to end."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+
+
+def test_demo_runs_the_main_job_and_leaves_a_report_and_a_recording(tmp_path: Path) -> None:
+    result = subprocess.run([str(BIN / "acs-demo"), "--episodes", "2", "--out", str(tmp_path)],
+                            capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    report = json.loads((tmp_path / "demo-eval.json").read_text())
+    assert report["episodes"] == 2 and report["scenario"] == "wargame"
+    assert "| wargame, 3 agents | 2 |" in result.stdout
+    assert (tmp_path / "demo-eval.json").stat().st_mode & 0o044  # readable by others too
+    verify = subprocess.run([str(BIN / "acs-replay"), str(tmp_path / "demo.rrd"), "--verify"],
+                            capture_output=True, text=True, timeout=120)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
