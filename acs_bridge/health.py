@@ -9,14 +9,14 @@ import argparse
 import sys
 
 from acs_bridge.client import Client, GatewayTimeoutError
-from acs_bridge.session import RouterUnreachableError
+from acs_bridge.session import RouterUnreachableError, add_server_endpoint_argument
 
 
 def main(argv: list[str] | None = None) -> int:
     """Query ``acs/<sim>/info`` once; print the scenario and exit 0, or exit 1."""
     p = argparse.ArgumentParser(prog="acs-health", description=__doc__.splitlines()[0])
     p.add_argument("--sim", default="default")
-    p.add_argument("--connect", default=None, help="Zenoh endpoint(s) (env ACS_ZENOH_CONNECT)")
+    add_server_endpoint_argument(p)
     p.add_argument("--timeout", type=float, default=3.0)
     args = p.parse_args(argv)
     try:

@@ -7,6 +7,7 @@ separated endpoints) override the defaults; flags override the environment.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import socket
@@ -87,3 +88,11 @@ def free_loopback_endpoint() -> str:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def add_server_endpoint_argument(parser: argparse.ArgumentParser, flag: str = "--connect"
+                                 ) -> None:
+    """Add the flag a client process uses to name its server's Zenoh endpoint(s)."""
+    parser.add_argument(flag, default=None,
+                        help=f"Zenoh endpoint(s) of the server, comma-separated (env "
+                        f"{CONNECT_ENV}; default {DEFAULT_ENDPOINT})")

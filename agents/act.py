@@ -33,7 +33,10 @@ import torch
 
 from acs_bridge.client import Client, GatewayError, GatewayTimeoutError
 from acs_bridge.messages import Frame
-from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
+from acs_bridge.session import (
+    RouterUnreachableError,
+    add_server_endpoint_argument,
+)
 from agents.checkpoint import CheckpointError
 from agents.policy import LearnedPolicy
 from agents.scripted import GreedyPolicy
@@ -75,9 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("checkpoint", nargs="?", type=Path, default=None,
                    help="checkpoint whose actors fly (default: the scripted --policy)")
     p.add_argument("--sim", default="default", help="simulation id to fly")
-    p.add_argument("--connect", default=None,
-                   help=f"Zenoh endpoint(s) of the server (env {CONNECT_ENV}; "
-                   f"default {DEFAULT_ENDPOINT})")
+    add_server_endpoint_argument(p)
     p.add_argument("--agent", default="agent", help="this agent's name (in errors and keys)")
     p.add_argument("--policy", choices=sorted(POLICIES), default="greedy")
     p.add_argument("--train", action="store_true",

@@ -19,7 +19,10 @@ from pathlib import Path
 
 from acs_bridge.atomic import write_json_atomic
 from acs_bridge.client import Client, GatewayTimeoutError
-from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
+from acs_bridge.session import (
+    RouterUnreachableError,
+    add_server_endpoint_argument,
+)
 from agents.metrics import EpisodeTracker, markdown_table, summarise
 
 log = logging.getLogger("acs.evaluator")
@@ -53,9 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="acs-evaluator", description=__doc__.splitlines()[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--sim", default="default", help="simulation id to watch")
-    p.add_argument("--connect", default=None,
-                   help=f"Zenoh endpoint(s) of the server (env {CONNECT_ENV}; "
-                   f"default {DEFAULT_ENDPOINT})")
+    add_server_endpoint_argument(p)
     p.add_argument("--episodes", type=int, default=None,
                    help="stop after this many finished episodes")
     p.add_argument("--json", type=Path, default=None, help="write the report here")

@@ -53,7 +53,10 @@ import torch
 
 from acs_bridge.client import Client, GatewayTimeoutError
 from acs_bridge.messages import Frame, weights_to_bytes
-from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
+from acs_bridge.session import (
+    RouterUnreachableError,
+    add_server_endpoint_argument,
+)
 from agents.checkpoint import (
     CheckpointError,
     check_compatible,
@@ -257,9 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--sim", action="append", default=None,
                    help="simulation id(s) to learn from: a,b,c or repeated (default: default)")
-    p.add_argument("--connect", default=None,
-                   help=f"Zenoh endpoint(s) of the server (env {CONNECT_ENV}; "
-                   f"default {DEFAULT_ENDPOINT})")
+    add_server_endpoint_argument(p)
     p.add_argument("--algo", choices=ALGOS, default="maddpg")
     p.add_argument("--out", type=Path, default=Path("runs/train"),
                    help="folder of the checkpoint (OUT/policy.pt)")

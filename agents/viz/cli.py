@@ -23,7 +23,10 @@ from pathlib import Path
 
 import rerun as rr
 
-from acs_bridge.session import CONNECT_ENV, DEFAULT_ENDPOINT, RouterUnreachableError
+from acs_bridge.session import (
+    RouterUnreachableError,
+    add_server_endpoint_argument,
+)
 from agents.viz.analytics import disable_rerun_analytics
 from agents.viz.blueprint import build_blueprint
 from agents.viz.feed import DEFAULT_CAPACITY, FeedTimeoutError, MonitorFeed
@@ -47,9 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--sim", default=os.environ.get("ACS_SIM", "default"),
                    help="simulation id to draw (env ACS_SIM)")
-    p.add_argument("--endpoint", default=None,
-                   help=f"Zenoh endpoint(s) of the server (env {CONNECT_ENV}; "
-                   f"default {DEFAULT_ENDPOINT})")
+    add_server_endpoint_argument(p, "--endpoint")
     p.add_argument("--world", type=int, default=0, help="which of the K batched worlds to draw")
     p.add_argument("--save", type=Path, default=None,
                    help="write the recording to this .rrd file (default when no viewer is "
