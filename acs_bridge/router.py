@@ -14,10 +14,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
-import threading
 
+from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
 
 READY_LINE = "router: ready"
@@ -33,9 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--connect", default=None,
                    help="endpoint(s) of other routers to join, comma-separated")
     args = p.parse_args(argv)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     try:
         session = open_router(listen=args.listen, connect=args.connect)
     except Exception as exc:  # zenoh raises ZError for busy or malformed endpoints

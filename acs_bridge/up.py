@@ -30,6 +30,7 @@ from acs_bridge.compose import (
     load_services,
     project_environment,
 )
+from acs_bridge.lifecycle import stop_on_signals
 
 
 def resolve(program: str) -> str:
@@ -176,8 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"acs-up: error: {exc}", file=sys.stderr)
         return 2
     launcher = Launcher(services, args.file.resolve().parent)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: launcher.stop.set())
+    stop_on_signals(launcher.stop)
     try:
         return launcher.run(args.until)
     except ComposeError as exc:

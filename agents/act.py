@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
 import threading
 import time
@@ -32,6 +31,7 @@ import numpy as np
 import torch
 
 from acs_bridge.client import Client, GatewayError, GatewayTimeoutError
+from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame
 from acs_bridge.session import (
     RouterUnreachableError,
@@ -201,9 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     torch.set_num_threads(1)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     try:
         client = Client(sim=args.sim, connect=args.connect, agent=args.agent)
     except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
 import threading
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 
 from acs_bridge.atomic import write_json_atomic
 from acs_bridge.client import Client, GatewayTimeoutError
+from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.session import (
     RouterUnreachableError,
     add_server_endpoint_argument,
@@ -74,9 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         print("acs-evaluator: error: --episodes must be at least 1", file=sys.stderr)
         return 2
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     try:
         client = Client(sim=args.sim, connect=args.connect, agent="evaluator")
     except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:

@@ -40,7 +40,6 @@ import argparse
 import contextlib
 import json
 import logging
-import signal
 import sys
 import threading
 import time
@@ -52,6 +51,7 @@ import numpy as np
 import torch
 
 from acs_bridge.client import Client, GatewayTimeoutError
+from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame, weights_to_bytes
 from acs_bridge.session import (
     RouterUnreachableError,
@@ -333,9 +333,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s",
                         stream=sys.stderr)
     torch.set_num_threads(max(1, args.threads))
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     with contextlib.ExitStack() as stack:
         try:
             clients = open_clients(stack, sim_ids(args.sim), args.connect)

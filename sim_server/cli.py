@@ -9,11 +9,10 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import signal
 import sys
-import threading
 
 from acs_bridge.host import Host, HostConfig
+from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
 from sim_server.config import ScenarioError, load_scenario
 from sim_server.engine import AcsEngine
@@ -94,9 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, ValueError) as exc:
         print(f"acs-server: error: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     try:
         session = open_router(listen=args.listen, connect=args.connect)
     except Exception as exc:  # zenoh raises ZError for busy or malformed endpoints

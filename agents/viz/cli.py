@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import signal
 import sys
 import threading
 import time
@@ -23,6 +22,7 @@ from pathlib import Path
 
 import rerun as rr
 
+from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.session import (
     RouterUnreachableError,
     add_server_endpoint_argument,
@@ -143,9 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         disable_rerun_analytics()
     if args.nice > 0:
         os.nice(args.nice)  # before any thread starts, so Zenoh's and Rerun's inherit it
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = stop_on_signals()
     return run(args, stop)
 
 
