@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 
 
 def module(name: str, *args: str) -> list[str]:
@@ -17,17 +18,22 @@ def module(name: str, *args: str) -> list[str]:
     return [sys.executable, "-m", name, *args]
 
 
-def wait_for_line(proc: subprocess.Popen, line: str, timeout_s: float) -> None:
-    """Read ``proc``'s stdout until ``line`` appears; raise if it exits or time runs out."""
+def wait_for_line(proc: subprocess.Popen, wanted: str | Callable[[str], bool],
+                  timeout_s: float) -> str:
+    """Read ``proc``'s stdout until a line equals ``wanted`` (stripped) or satisfies it.
+
+    Returns that line; raises if the process exits first or the deadline passes.
+    """
+    matches = wanted if callable(wanted) else (lambda text: text.strip() == wanted)
     deadline = time.monotonic() + timeout_s
     assert proc.stdout is not None
     while time.monotonic() < deadline:
         text = proc.stdout.readline()
         if not text and proc.poll() is not None:
             raise RuntimeError(f"{proc.args[2]} exited with code {proc.returncode}")
-        if text.strip() == line:
-            return
-    raise TimeoutError(f"{proc.args[2]} did not get ready within {timeout_s:g}s")
+        if matches(text):
+            return text
+    raise TimeoutError(f"{proc.args[2]} did not print the awaited line within {timeout_s:g}s")
 
 
 def stop_all(procs: list[subprocess.Popen], timeout_s: float = 10.0) -> None:

@@ -145,6 +145,9 @@ def follow(output: TrainerOutput, others: list[subprocess.Popen], minutes: float
             if text.startswith("{"):
                 last = json.loads(text)
                 _show(progress, last, total)
+                if not bar and last.get("event") == "checkpoint":
+                    print(f"acs-train: checkpoint {last.get('path')} after "
+                          f"{last.get('updates')} updates", flush=True)
     finally:
         progress.close()
 

@@ -20,24 +20,10 @@ import pytest
 from acs_bridge.client import Client
 from acs_bridge.session import free_loopback_endpoint
 from agents.checkpoint import load_checkpoint
-from agents.procs import module, stop_all
+from agents.procs import module, stop_all, wait_for_line
 from sim_server.config import SCENARIO_DIR
 
 SIM = "term"
-
-
-def wait_for_text(proc: subprocess.Popen, wanted: Callable[[str], bool],
-                  timeout_s: float = 60.0) -> str:
-    """Read ``proc``'s (merged) output until a line satisfies ``wanted``; return that line."""
-    deadline = time.monotonic() + timeout_s
-    assert proc.stdout is not None
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line and proc.poll() is not None:
-            raise RuntimeError(f"{proc.args} exited with {proc.returncode} before the line")
-        if wanted(line):
-            return line
-    raise TimeoutError(f"{proc.args} did not print the line within {timeout_s:g}s")
 
 
 class Rig:
@@ -83,7 +69,7 @@ def rig(tmp_path: Path) -> Iterator[Rig]:
 
 def case_router(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     proc = rig.start("acs_bridge.router", "--listen", rig.endpoint, piped=True)
-    wait_for_text(proc, lambda line: line.strip() == "router: ready")
+    wait_for_line(proc, "router: ready", timeout_s=60)
     return proc, lambda: None
 
 
@@ -94,7 +80,7 @@ def case_server(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
 def case_agent(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     rig.server()
     proc = rig.start("agents.act", *rig.client_args(), piped=True)
-    wait_for_text(proc, lambda line: "greedy policy" in line)
+    wait_for_line(proc, lambda line: "greedy policy" in line, timeout_s=60)
     return proc, lambda: None
 
 
@@ -102,9 +88,9 @@ def case_evaluator(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     rig.server()
     report = rig.tmp / "eval.json"
     proc = rig.start("agents.evaluator", *rig.client_args(), "--json", str(report), piped=True)
-    wait_for_text(proc, lambda line: line.strip() == "evaluator: listening")
+    wait_for_line(proc, "evaluator: listening", timeout_s=60)
     rig.start("agents.act", *rig.client_args())
-    wait_for_text(proc, lambda line: "acs.evaluator episode" in line)
+    wait_for_line(proc, lambda line: "acs.evaluator episode" in line, timeout_s=60)
     return proc, lambda: json.loads(report.read_text())["episodes"] >= 1 or pytest.fail()
 
 
@@ -114,7 +100,7 @@ def case_visualiser(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     recording = rig.tmp / "term.rrd"
     proc = rig.start("agents.viz.cli", "--sim", SIM, "--endpoint", rig.endpoint, "--save",
                      str(recording), "--nice", "0", piped=True)
-    wait_for_text(proc, lambda line: "acs-viz: following" in line)
+    wait_for_line(proc, lambda line: "acs-viz: following" in line, timeout_s=60)
 
     def check() -> None:
         verify = subprocess.run(module("agents.viz.replay", str(recording), "--verify"),
@@ -131,9 +117,10 @@ def case_trainer(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
                      "warmup_steps=40", "--set", "batch_size=16", "--set", "buffer_size=1000",
                      "--progress-every", "0.3", "--checkpoint-every", "600", "--out", str(out),
                      piped=True)
-    wait_for_text(proc, lambda line: line.strip() == "trainer: ready")
+    wait_for_line(proc, "trainer: ready", timeout_s=60)
     rig.start("agents.act", *rig.client_args(), "--train")
-    wait_for_text(proc, lambda line: line.startswith("{") and json.loads(line)["updates"] > 0)
+    wait_for_line(proc, lambda line: line.startswith("{") and json.loads(line)["updates"] > 0,
+                  timeout_s=60)
     return proc, lambda: load_checkpoint(out / "policy.pt").learner.updates > 0 or pytest.fail()
 
 

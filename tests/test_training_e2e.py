@@ -11,12 +11,12 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from agents.checkpoint import load_checkpoint
+from agents.procs import wait_for_line
 from sim_server.config import SCENARIO_DIR
 
 TINY = ["--set", "batch_size=64", "--set", "warmup_steps=100", "--set", "buffer_size=2000",
@@ -40,18 +40,10 @@ def _versions(agent_log: Path) -> list[int]:
     return [int(v) for v in re.findall(r"weights version (\d+) in use", agent_log.read_text())]
 
 
-def _wait_for_checkpoint(progress: Path, proc: subprocess.Popen, timeout_s: float) -> dict:
-    """The first checkpoint line with updates > 0 in progress.jsonl (polled, with a deadline)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        assert proc.poll() is None, "acs-train exited early"
-        if progress.exists():
-            for line in progress.read_text().splitlines():
-                event = json.loads(line)
-                if event["event"] == "checkpoint" and event["updates"] > 0:
-                    return event
-        time.sleep(0.2)   # polling a file for an event, not synchronising on time
-    raise TimeoutError("no checkpoint with updates within the deadline")
+def _updates_in_checkpoint_line(line: str) -> int:
+    """Updates of an ``acs-train: checkpoint PATH after N updates`` line, else -1."""
+    found = re.match(r"acs-train: checkpoint .* after (\d+) updates", line)
+    return int(found.group(1)) if found else -1
 
 
 def test_mardpg_trains_and_eval_reads_the_checkpoint(scenario: Path, tmp_path: Path) -> None:
@@ -86,7 +78,7 @@ def test_sigint_keeps_a_checkpoint_and_resume_continues(scenario: Path, tmp_path
                                    "5", "--checkpoint-every", "1", "--out", str(out)),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        _wait_for_checkpoint(out / "progress.jsonl", proc, timeout_s=60)
+        wait_for_line(proc, lambda line: _updates_in_checkpoint_line(line) > 0, timeout_s=60)
         proc.send_signal(signal.SIGINT)
         output, _ = proc.communicate(timeout=60)
     finally:
