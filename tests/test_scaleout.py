@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import subprocess
 from collections.abc import Iterator
 from pathlib import Path
@@ -53,6 +54,16 @@ def start_servers(procs: list[subprocess.Popen], router: str, sims: tuple[str, .
     return own
 
 
+def fed_by_every_sim(line: str) -> bool:
+    """Whether a trainer progress line shows updates and transitions from every sim."""
+    if not line.startswith("{"):
+        return False
+    progress = json.loads(line)
+    sims = progress.get("sims", {})
+    return progress.get("updates", 0) > 0 and all(
+        sims.get(sim, {}).get("transitions", 0) > 0 for sim in SIMS)
+
+
 def test_one_trainer_learns_from_three_servers_through_a_router(
         procs: list[subprocess.Popen], tmp_path: Path) -> None:
     router = free_loopback_endpoint()
@@ -61,7 +72,7 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
     trainer = subprocess.Popen(module(
         "agents.trainer", "--sim", ",".join(SIMS), "--connect", router, "--algo", "maddpg",
         "--set", "warmup_steps=60", "--set", "batch_size=32", "--set", "buffer_size=2000",
-        "--publish-every", "5", "--updates", "40", "--minutes", "2", "--out",
+        "--publish-every", "5", "--progress-every", "0.5", "--minutes", "2", "--out",
         str(tmp_path / "run")), stdout=subprocess.PIPE, text=True)
     procs.append(trainer)
     wait_for_line(trainer, TRAINER_READY, timeout_s=60)
@@ -74,10 +85,14 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
             procs.append(subprocess.Popen(module(
                 "agents.act", "--sim", sim, "--connect", connect, "--agent", f"a{sim}",
                 "--train", "--idle-timeout", "60"), stdout=log, stderr=subprocess.STDOUT))
-    output, _ = trainer.communicate(timeout=120)
+    # the agents start one after another: stop the trainer once every sim has fed it and
+    # it has updated (a fixed --updates count could be reached before the last agent starts)
+    wait_for_line(trainer, fed_by_every_sim, timeout_s=100)
+    trainer.send_signal(signal.SIGTERM)
+    output, _ = trainer.communicate(timeout=60)
     assert trainer.returncode == 0, output
     done = [json.loads(line) for line in output.splitlines() if line.startswith("{")][-1]
-    assert done["event"] == "done" and done["updates"] >= 40
+    assert done["event"] == "done" and done["updates"] > 0
     for sim in SIMS:
         assert done["sims"][sim]["transitions"] > 0, done["sims"]
     ckpt = load_checkpoint(tmp_path / "run" / "policy.pt")
