@@ -14,9 +14,8 @@ import sys
 from acs_bridge.host import Host, HostConfig
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
-from sim_server.config import ScenarioError, load_scenario
-from sim_server.engine import AcsEngine
-from sim_server.tuning import LARGE_BATCH_UAVS, keep_freed_memory
+from sim_server.config import ScenarioError
+from sim_server.engines import DEFAULT_ENGINE, ENGINES, make_engine
 
 log = logging.getLogger("acs.server")
 
@@ -49,8 +48,11 @@ def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-server``."""
     p = argparse.ArgumentParser(prog="acs-server", description=__doc__.splitlines()[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--engine", choices=sorted(ENGINES), default=DEFAULT_ENGINE,
+                   help="engine behind the gateway (acs: the built-in ACS-like engine)")
     p.add_argument("--scenario", default="wargame",
-                   help="built-in scenario name (wargame, spread) or path to a TOML file")
+                   help="scenario of the engine: for acs a built-in name (wargame, spread) "
+                   "or a TOML file")
     p.add_argument("--agents", type=positive_int, default=None,
                    help="number of UAVs (and targets); default: the scenario's")
     p.add_argument("--worlds", type=positive_int, default=1, help="K worlds stepped together")
@@ -82,15 +84,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     try:
-        scenario = load_scenario(args.scenario, agents=args.agents)
         config = HostConfig(sim=args.sim, mode=args.mode, command_timeout_s=args.command_timeout,
                             rate_hz=args.rate, stale_ticks=args.stale_ticks, seed=args.seed,
                             max_ticks=args.max_ticks)
-        if args.worlds * scenario.uav.count >= LARGE_BATCH_UAVS:
-            keep_freed_memory()
-        engine = AcsEngine(scenario, n_worlds=args.worlds)
+        engine = make_engine(args.engine, args.scenario, args.agents, args.worlds)
         engine.reset(args.seed)  # a scenario whose layouts cannot be drawn fails here, clearly
-    except (ScenarioError, ValueError) as exc:
+    except (ScenarioError, ValueError, ImportError) as exc:
         print(f"acs-server: error: {exc}", file=sys.stderr)
         return 2
     stop = stop_on_signals()
@@ -100,8 +99,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"acs-server: error: cannot open Zenoh session: {exc}", file=sys.stderr)
         return 2
     host = Host(engine, session, config)
-    log.info("serving %s (%d UAVs, %d worlds, %s) as acs/%s on %s", scenario.name,
-             scenario.uav.count, args.worlds, args.mode, args.sim,
+    info = engine.info
+    log.info("serving %s on %s (%d UAVs, %d worlds, %s) as acs/%s on %s", info.scenario,
+             info.engine, info.n_agents, args.worlds, args.mode, args.sim,
              args.listen or os.environ.get(LISTEN_ENV) or DEFAULT_ENDPOINT)
     try:
         host.serve(stop)
