@@ -109,6 +109,11 @@ class RewardConfig:
     """Subtracted per step while a UAV is inside a radar's detection range."""
     arrival_bonus: float = 10.0
     """Added to a UAV's reward on the step it finds a target."""
+    progress_weight: float = 0.0
+    """Weight of the progress term: the step's decrease of the distance to the nearest unfound
+    target, over ``distance_scale_m`` (0: off, the paper's reward)."""
+    boundary_penalty: float = 0.0
+    """Subtracted per step while a UAV is outside the mission area (0: off, as in the paper)."""
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,9 @@ from acs_bridge.engine import Engine, EngineInfo, StepResult
 from acs_bridge.geodesy import LocalFrame
 from sim_server.config import Scenario
 from sim_server.dynamics import FlightModel, KinematicFlight
+from sim_server.movement import KinematicMovement, Movement
 from sim_server.observation import ObservationBuilder, observation_fields
-from sim_server.rewards import combine_rewards, nearest_unfound
+from sim_server.rewards import combine_rewards, nearest_unfound, outside_area, progress_m
 from sim_server.sensors import Geometry, Scratch, fold, relative_geometry, squared_range
 from sim_server.world import BatchedWorlds, UavGeodesy
 
@@ -28,18 +29,24 @@ def uav_names(n: int) -> tuple[str, ...]:
 
 
 class AcsEngine(Engine):
-    """The ACS-like engine over ``n_worlds`` copies of one scenario."""
+    """The ACS-like engine over ``n_worlds`` copies of one scenario.
+
+    ``movement`` flies the UAVs (default: :class:`KinematicMovement` of ``flight``, by default
+    the scenario's :class:`KinematicFlight`); it is told of every world reset.
+    """
 
     def __init__(self, scenario: Scenario, n_worlds: int = 1,
-                 flight: FlightModel | None = None) -> None:
+                 flight: FlightModel | None = None, movement: Movement | None = None) -> None:
         if n_worlds < 1:
             raise ValueError(f"n_worlds must be at least 1, got {n_worlds}")
         u = scenario.uav
         self.scenario = scenario
-        self.flight = flight or KinematicFlight(u.v_min, u.v_max, u.accel_max,
-                                                np.radians(u.turn_rate_max_deg))
+        self.movement = movement or KinematicMovement(
+            flight or KinematicFlight(u.v_min, u.v_max, u.accel_max,
+                                      np.radians(u.turn_rate_max_deg)))
         self.frame = LocalFrame(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt)
         self.worlds = BatchedWorlds(scenario, n_worlds, self.frame)
+        self.worlds.on_reset.append(self.movement.reset)
         n, r, t = u.count, scenario.radar.count, scenario.n_targets
         self.names = uav_names(n)
         self.observer = ObservationBuilder(n, r, t, u.v_max)
@@ -49,6 +56,8 @@ class AcsEngine(Engine):
             + [squared_range(u.surveillance_range_m)] * t)
         self._diagonal = np.arange(n)
         self._scratch = Scratch()
+        self._nearest = np.zeros((n_worlds, n))
+        """Each UAV's distance to its nearest unfound target after the last state (progress)."""
         self.info = EngineInfo(
             engine=ENGINE_NAME, scenario=scenario.name, agents=self.names, n_worlds=n_worlds,
             n_radars=r, n_targets=t, dt=scenario.episode.dt,
@@ -72,9 +81,10 @@ class AcsEngine(Engine):
         w = self.worlds
         w.reset_all(seed)
         k, n = w.pos.shape[:2]
+        self._nearest = self._nearest_unfound_now()
         return self._result(np.zeros((k, n), np.float32), np.zeros(k, bool),
                             np.zeros(k, bool), np.ones(k, bool), [], w.velocity_xy(),
-                            self._geometry())
+                            self._geometry(), self.movement.geodesy(w)())
 
     def hold_command(self) -> tuple[np.ndarray, np.ndarray]:
         """Current speed and heading of every UAV, as a command."""
@@ -102,15 +112,9 @@ class AcsEngine(Engine):
             events.extend({"world": int(world), "kind": "reset",
                            "episode": int(w.episode[world])} for world in worlds)
         live = ~resetting
-        speed, heading = self.flight.step(w.speed, w.heading, velocity, direction,
-                                          s.episode.dt)
-        w.speed = _keep_live(live, speed, w.speed, any_reset, (slice(None), None))
-        w.heading = _keep_live(live, heading, w.heading, any_reset, (slice(None), None))
-        vel = w.velocity_xy()
-        step = (live[:, None, None] * vel if any_reset else vel) * s.episode.dt
-        w.pos = w.pos + step
+        vel = self.movement.move(w, live, any_reset, velocity, direction, s.episode.dt)
         w.episode_step += live
-        geodesy = w.uav_geodesy_async()  # overlaps with sensing on large batches
+        geodesy = self.movement.geodesy(w)  # overlaps with sensing on large batches
 
         geometry = self._geometry()
         reward = self._sense_and_reward(live, any_reset, geometry, events)
@@ -125,6 +129,11 @@ class AcsEngine(Engine):
                            "detected_uavs": int(w.was_detected[world].sum())})
         return self._result(reward, terminated, truncated, resetting, events, vel, geometry,
                             geodesy())
+
+    def _nearest_unfound_now(self) -> np.ndarray:
+        """(K, N) distance, m, of each UAV to its nearest unfound target in the current state."""
+        n, r = len(self.names), self.scenario.radar.count
+        return nearest_unfound(self._geometry().d2[:, :, n + r:], self.worlds.found)
 
     def _geometry(self) -> Geometry:
         """Relative positions and squared distances of the current state."""
@@ -146,6 +155,7 @@ class AcsEngine(Engine):
         if any_reset:
             within &= live[:, None, None]
         d2_target = geometry.d2[:, :, n + r:]
+        found_before = w.found.copy() if s.reward.progress_weight else w.found
         arrivals_by_uav = self._arrivals(d2_target, within[:, :, n + r:], events)
         in_range = within[:, :, n:n + r]
         detected = fold(np.logical_or, in_range, 2)
@@ -164,8 +174,14 @@ class AcsEngine(Engine):
                 events.append({"world": int(world), "kind": "collision", "uav": self.names[i],
                                "other": self.names[j]})
         w.contacts = contacts
-        reward = combine_rewards(s.reward, nearest_unfound(d2_target, w.found),
-                                 fold(np.logical_or, contacts, 2), detected, arrivals_by_uav)
+        nearest = nearest_unfound(d2_target, w.found)
+        progress = (progress_m(self._nearest, d2_target, found_before)
+                    if s.reward.progress_weight else 0.0)
+        self._nearest = nearest
+        outside = (outside_area(w.pos, s.area.size_m / 2) if s.reward.boundary_penalty
+                   else 0.0)
+        reward = combine_rewards(s.reward, nearest, fold(np.logical_or, contacts, 2), detected,
+                                 arrivals_by_uav, progress, outside)
         return np.where(live[:, None], reward, np.float32(0.0)) if any_reset else reward
 
     def _arrivals(self, d2_target: np.ndarray, in_view: np.ndarray,
@@ -202,10 +218,3 @@ class AcsEngine(Engine):
             uav=w.uav_truth(vel, geodesy), radar=w.radar_truth,
             target={**w.target_truth, "found": w.found.copy()}, events=events)
 
-
-def _keep_live(live: np.ndarray, new: np.ndarray, old: np.ndarray, any_reset: bool,
-               index: tuple) -> np.ndarray:
-    """``new`` where the world is live, ``old`` where it is being reset."""
-    if not any_reset and new.dtype == old.dtype and new.shape == old.shape:
-        return new
-    return np.where(live[index], new, old)

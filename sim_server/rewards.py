@@ -20,26 +20,12 @@ from sim_server.config import RewardConfig
 from sim_server.sensors import fold
 
 
-def compute_rewards(cfg: RewardConfig, uav_target_dist: np.ndarray, found: np.ndarray,
-                    colliding: np.ndarray, detected: np.ndarray,
-                    arrivals_by_uav: np.ndarray) -> np.ndarray:
-    """(K, N) float32 rewards from distances (K,N,T) m, found (K,T) and per-UAV flags/counts."""
-    k, n, t = uav_target_dist.shape
-    if t:
-        masked = np.where(found[:, None, :], np.inf, uav_target_dist)
-        nearest = masked.min(axis=2)
-        nearest = np.where(np.isfinite(nearest), nearest, 0.0)
-    else:
-        nearest = np.zeros((k, n))
-    return combine_rewards(cfg, nearest, colliding, detected, arrivals_by_uav)
-
-
 def nearest_unfound(uav_target_d2: np.ndarray, found: np.ndarray) -> np.ndarray:
     """(K, N) distance, m, from each UAV to its nearest unfound target (0 when none is left).
 
     Takes squared distances (K, N, T): the square root of the smallest square is the smallest
     root (``np.sqrt`` is monotone and correctly rounded), so this equals the minimum taken by
-    :func:`compute_rewards` over rounded distances, with one root per UAV instead of per pair.
+    a minimum taken over rounded distances, with one root per UAV instead of per pair.
     """
     k, n, t = uav_target_d2.shape
     if not t:
@@ -50,10 +36,38 @@ def nearest_unfound(uav_target_d2: np.ndarray, found: np.ndarray) -> np.ndarray:
 
 
 def combine_rewards(cfg: RewardConfig, nearest: np.ndarray, colliding: np.ndarray,
-                    detected: np.ndarray, arrivals_by_uav: np.ndarray) -> np.ndarray:
-    """(K, N) float32 rewards from the nearest-unfound-target distance and per-UAV terms."""
+                    detected: np.ndarray, arrivals_by_uav: np.ndarray,
+                    progress: np.ndarray | float = 0.0,
+                    outside: np.ndarray | float = 0.0) -> np.ndarray:
+    """(K, N) float32 rewards from the nearest-unfound-target distance and per-UAV terms.
+
+    ``progress`` is the step's decrease of that distance, m (see :func:`progress_m`);
+    ``outside`` flags UAVs outside the mission area. Both only count when their weights are
+    not 0.
+    """
     reward = (-nearest / cfg.distance_scale_m
               - cfg.collision_penalty * colliding
               - cfg.detection_penalty * detected
               + cfg.arrival_bonus * arrivals_by_uav)
+    if cfg.progress_weight:
+        reward = reward + cfg.progress_weight * progress / cfg.distance_scale_m
+    if cfg.boundary_penalty:
+        reward = reward - cfg.boundary_penalty * outside
     return reward.astype(np.float32)
+
+
+def progress_m(previous_nearest: np.ndarray, uav_target_d2: np.ndarray,
+               found_before: np.ndarray) -> np.ndarray:
+    """(K, N) decrease, m, of each UAV's distance to its nearest target unfound before the step.
+
+    The same targets count before and after (those unfound when the step began), so finding a
+    target is not a sudden loss of progress: the distance term then jumps to the next target,
+    the progress term does not. This is the difference of the potential ``-nearest``
+    (potential-based shaping, Ng et al. 1999, with the discount left out).
+    """
+    return previous_nearest - nearest_unfound(uav_target_d2, found_before)
+
+
+def outside_area(pos: np.ndarray, half_size_m: float) -> np.ndarray:
+    """(K, N) bool: the UAV's east or north coordinate lies beyond ``half_size_m`` of the origin."""
+    return np.abs(pos).max(axis=-1) > half_size_m

@@ -1,0 +1,47 @@
+"""The optional reward terms: progress toward the nearest unfound target, and leaving the area."""
+
+import numpy as np
+
+from tests.test_engine import east, engine_with, place
+
+PROGRESS = {"progress_weight": 10.0, "collision_penalty": 0.0, "detection_penalty": 0.0}
+
+
+def test_progress_term_is_the_distance_closed_in_the_step() -> None:
+    e = engine_with(reward=PROGRESS)
+    place(e, uavs=[[0, 0], [3000, 3000]], targets=[[2000, 0], [3000, 4000]], radars=[[-4000, 0]])
+    e.step(*east(e, 12.0))   # settle: the engine's "previous distance" is now of this layout
+    before = [np.hypot(2000 - 12, 0), np.hypot(3000 - 3012, 1000)]
+    result = e.step(*east(e, 12.0))
+    after = [np.hypot(2000 - 24, 0), np.hypot(3000 - 3024, 1000)]
+    progress = np.subtract(before, after)
+    expected = -np.asarray(after) / 1000 + 10.0 * progress / 1000
+    np.testing.assert_allclose(result.reward[0], expected, rtol=1e-5)
+    assert progress[0] > 0 > progress[1]   # uav_0 closes in, uav_1 flies past its target
+
+
+def test_finding_a_target_is_not_a_loss_of_progress() -> None:
+    e = engine_with(reward={**PROGRESS, "arrival_bonus": 0.0})
+    place(e, uavs=[[0, 0], [-3000, -3000]], targets=[[324, 0], [4000, 4000]],
+          radars=[[0, -4000]])
+    e.step(*east(e, 12.0))   # uav_0 at 12 m, target 0 at 312 m: out of range
+    result = e.step(*east(e, 12.0))
+    assert any(ev["kind"] == "arrival" for ev in result.events)
+    # progress of uav_0 is measured to target 0 (unfound when the step began): +12 m
+    nearest_next = np.hypot(4000 - 24, 4000)
+    np.testing.assert_allclose(result.reward[0, 0], -nearest_next / 1000 + 10 * 12 / 1000,
+                               rtol=1e-5)
+
+
+def test_boundary_penalty_only_outside_the_square() -> None:
+    e = engine_with(reward={"boundary_penalty": 2.0, "detection_penalty": 0.0})
+    place(e, uavs=[[4990, 0], [0, -4000]], targets=[[0, 4000], [-4000, 0]], radars=[[0, 0]])
+    result = e.step(*east(e, 12.0))   # uav_0 crosses x = 5000 m, uav_1 stays inside
+    d = [min(np.hypot(0 - 5002, 4000), np.hypot(-4000 - 5002, 0)),
+         min(np.hypot(0 - 12, 8000), np.hypot(-4000 - 12, 4000))]
+    np.testing.assert_allclose(result.reward[0], [-d[0] / 1000 - 2.0, -d[1] / 1000], rtol=1e-5)
+
+
+def test_terms_are_off_by_default() -> None:
+    e = engine_with()
+    assert e.scenario.reward.progress_weight == 0 and e.scenario.reward.boundary_penalty == 0
