@@ -1,0 +1,159 @@
+"""The reproduction of the paper's Table 1: which runs, and running the missing ones.
+
+Each :class:`Run` is one ``acs-train`` run followed by one ``acs-eval`` of its final
+checkpoint. Its record lives in ``results/<name>/`` (tracked in git, small): the exact
+commands, the trainer's ``progress.jsonl`` (learning curve) and ``eval.json`` (the evaluation,
+per-episode rows dropped). Checkpoints stay in ``runs/results/<name>/`` (not tracked); the best
+of each (scenario, agents, algorithm) is copied to ``policies/`` by :func:`ship_best`.
+A run whose ``eval.json`` exists is never redone, so an interrupted reproduction continues
+where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from acs_bridge.atomic import write_bytes_atomic, write_json_atomic
+from agents.checkpoint import sidecar_path
+
+RESULTS_DIR = Path("results")
+"""Tracked run records: commands, learning curves, evaluations."""
+RUNS_DIR = Path("runs/results")
+"""Untracked checkpoints and logs of the reproduction runs."""
+POLICIES_DIR = Path("policies")
+"""Tracked shipped checkpoints, one per (scenario, agents, algorithm)."""
+
+TRAIN_SETTINGS = ("--worlds", "32", "--set", "batch_size=256", "--set", "update_every=2")
+"""What every reproduction run adds to ``acs-train`` (docs/training.md, First experiments:
+a smaller batch and an update every second tick see ten times more experience per minute)."""
+EVAL_EPISODES = 1000
+"""Episodes of each evaluation (the issue's 1000)."""
+EVAL_WORLDS = 32
+"""Worlds of each evaluation."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One training run of the reproduction."""
+
+    scenario: str
+    """Built-in scenario name."""
+    agents: int
+    """UAVs (and targets)."""
+    algo: str
+    """``maddpg`` or ``mardpg``."""
+    seed: int
+    """Seed of the trainer (networks, exploration) and the server's layouts."""
+    minutes: float
+    """Wall-clock training budget."""
+
+    @property
+    def name(self) -> str:
+        """Folder name, e.g. ``wargame3-mardpg-s0``."""
+        return f"{self.scenario}{self.agents}-{self.algo}-s{self.seed}"
+
+    @property
+    def group(self) -> str:
+        """Runs that differ only in seed share a group, e.g. ``wargame3-mardpg``."""
+        return f"{self.scenario}{self.agents}-{self.algo}"
+
+    def train_command(self) -> list[str]:
+        """The ``acs-train`` command line of this run."""
+        return ["acs-train", "--algo", self.algo, "--scenario", self.scenario,
+                "--agents", str(self.agents), "--minutes", f"{self.minutes:g}",
+                "--seed", str(self.seed), *TRAIN_SETTINGS,
+                "--out", str(RUNS_DIR / self.name), "--no-bar"]
+
+    def eval_command(self) -> list[str]:
+        """The ``acs-eval`` command line of this run's final checkpoint."""
+        return ["acs-eval", str(RUNS_DIR / self.name / "policy.pt"),
+                "--episodes", str(EVAL_EPISODES), "--worlds", str(EVAL_WORLDS),
+                "--json", str(RUNS_DIR / self.name / "eval.json"), "--label", self.name]
+
+
+def default_runs(minutes: float = 10.0, spread_minutes: float = 5.0) -> list[Run]:
+    """The issue's matrix: wargame with 3 UAVs (3 seeds each), with 4 (1 seed each), spread."""
+    runs = [Run("wargame", 3, algo, seed, minutes)
+            for seed in (0, 1, 2) for algo in ("mardpg", "maddpg")]
+    runs += [Run("wargame", 4, algo, 0, minutes) for algo in ("mardpg", "maddpg")]
+    runs += [Run("spread", 3, algo, 0, spread_minutes) for algo in ("mardpg", "maddpg")]
+    return runs
+
+
+def is_done(run: Run, results: Path = RESULTS_DIR) -> bool:
+    """Whether the run's evaluation is recorded."""
+    return (results / run.name / "eval.json").exists()
+
+
+def _tool(command: list[str]) -> list[str]:
+    """Run a console script of this environment (next to this interpreter)."""
+    return [str(Path(sys.executable).with_name(command[0])), *command[1:]]
+
+
+def execute(run: Run, results: Path = RESULTS_DIR, log: Path | None = None) -> dict[str, Any]:
+    """Train and evaluate ``run``, record it under ``results/<name>/``; returns the record.
+
+    Raises ``RuntimeError`` if training or evaluation fails (its log says why).
+    """
+    out = RUNS_DIR / run.name
+    out.mkdir(parents=True, exist_ok=True)
+    log = log or out / "reproduce.log"
+    with log.open("a") as sink:
+        started = time.monotonic()
+        trained = subprocess.run(_tool(run.train_command()), stdout=sink, stderr=sink)
+        train_wall_s = time.monotonic() - started
+        if trained.returncode != 0 or not (out / "policy.pt").exists():
+            raise RuntimeError(f"{run.name}: acs-train failed (exit {trained.returncode}); "
+                               f"see {log}")
+        evaluated = subprocess.run(_tool(run.eval_command()), stdout=sink, stderr=sink)
+        if evaluated.returncode != 0:
+            raise RuntimeError(f"{run.name}: acs-eval failed (exit {evaluated.returncode}); "
+                               f"see {log}")
+    report = json.loads((out / "eval.json").read_text())
+    report.pop("per_episode", None)
+    record = results / run.name
+    record.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(record / "progress.jsonl", (out / "progress.jsonl").read_bytes())
+    write_json_atomic(record / "run.json", {
+        "scenario": run.scenario, "agents": run.agents, "algo": run.algo, "seed": run.seed,
+        "minutes": run.minutes, "train_wall_s": round(train_wall_s, 1),
+        "train_command": shlex.join(run.train_command()),
+        "eval_command": shlex.join(run.eval_command()),
+        "hparams": json.loads((out / "hparams.json").read_text()),
+    })
+    write_json_atomic(record / "eval.json", report)   # last: it marks the run as done
+    return report
+
+
+def ship_best(runs: list[Run], results: Path = RESULTS_DIR,
+              policies: Path = POLICIES_DIR) -> dict[str, str]:
+    """Copy the best evaluated checkpoint of every group to ``policies/<group>/``.
+
+    Best: most arrivals per episode, then fewest steps. Returns group -> shipped run name.
+    Groups whose checkpoints are not on this machine keep what ``policies/`` holds.
+    """
+    shipped: dict[str, str] = {}
+    groups: dict[str, list[Run]] = {}
+    for run in runs:
+        if is_done(run, results) and (RUNS_DIR / run.name / "policy.pt").exists():
+            groups.setdefault(run.group, []).append(run)
+    for group, members in groups.items():
+        def score(run: Run) -> tuple[float, float]:
+            report = json.loads((results / run.name / "eval.json").read_text())
+            return report["arrivals_per_episode"], -report["steps_per_episode"]
+        best = max(members, key=score)
+        source = RUNS_DIR / best.name / "policy.pt"
+        target = policies / group / "policy.pt"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomic(target, source.read_bytes())
+        write_bytes_atomic(sidecar_path(target), sidecar_path(source).read_bytes())
+        write_json_atomic(target.parent / "origin.json", {"run": best.name})
+        shipped[group] = best.name
+    return shipped

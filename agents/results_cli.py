@@ -1,0 +1,101 @@
+"""``acs-results``: reproduce the paper's Table 1 and write ``docs/results.md``.
+
+    acs-results                 # train + evaluate every missing run, ship the best, write the doc
+    acs-results --render-only   # rewrite docs/results.md and its plots from results/
+    acs-results --only wargame3-mardpg-s0 --minutes 30
+
+Runs already recorded in ``results/`` are skipped, so an interrupted reproduction continues
+where it stopped (delete ``results/<run>/`` to redo one). A full reproduction with the
+defaults takes about two hours on a 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from datetime import date
+from pathlib import Path
+
+from tqdm import tqdm
+
+from agents.reproduce import RESULTS_DIR, default_runs, execute, is_done, ship_best
+from agents.results_doc import render
+
+INTRO = """\
+# Results: the paper's Table 1 on our gateway
+
+Written by `acs-results` (`agents/results_cli.py`) from the run records in `results/`; rerun
+`acs-results --render-only` to rebuild this page and its plots, or `acs-results` to redo the
+missing runs first. Every run trained through the real gateway (server, agent and trainer as
+separate processes over Zenoh, `acs-train`) on the 2-core development machine, with the
+wall-clock budget shown, and was evaluated by `acs-eval` over 1000 episodes (32 worlds, layout
+seed 12345, no exploration noise). Intervals are 95% normal intervals over episodes; the
+"mean of seeds" rows give the mean of the seed means and a 95% interval over seeds. The
+paper reports single numbers with no interval or seed count. Training time is the
+wall-clock of `acs-train`, start-up included, while other work shared the machine's two
+cores (so it is an upper bound on what the same run needs on a quiet machine).
+
+Rewards include our progress and boundary terms (docs/scenarios.md, Reward); the metrics
+below do not depend on the reward. The best checkpoint of each algorithm and scenario is
+shipped in `policies/` (`policies/<scenario><N>-<algo>/policy.pt`, with `origin.json` naming
+its run).
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``acs-results``."""
+    p = argparse.ArgumentParser(prog="acs-results", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--minutes", type=float, default=10.0,
+                   help="training budget of each wargame run (the issue allows up to 30)")
+    p.add_argument("--spread-minutes", type=float, default=5.0,
+                   help="training budget of each spread run")
+    p.add_argument("--only", nargs="+", default=None, metavar="RUN",
+                   help="only these runs (names as in results/, e.g. wargame3-mardpg-s0)")
+    p.add_argument("--render-only", action="store_true",
+                   help="train nothing: rewrite docs/results.md from results/")
+    p.add_argument("--results", type=Path, default=RESULTS_DIR)
+    p.add_argument("--docs", type=Path, default=Path("docs"))
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-results``."""
+    args = build_parser().parse_args(argv)
+    if args.minutes <= 0 or args.spread_minutes <= 0:
+        print("acs-results: error: --minutes and --spread-minutes must be positive",
+              file=sys.stderr)
+        return 2
+    runs = default_runs(args.minutes, args.spread_minutes)
+    if args.only:
+        unknown = sorted(set(args.only) - {r.name for r in runs})
+        if unknown:
+            print(f"acs-results: error: unknown run(s) {unknown}; known: "
+                  f"{[r.name for r in runs]}", file=sys.stderr)
+            return 2
+        runs = [r for r in runs if r.name in args.only]
+    if not args.render_only:
+        todo = [r for r in runs if not is_done(r, args.results)]
+        bar = tqdm(todo, desc="reproduction", unit="run")
+        try:
+            for run in bar:
+                bar.set_postfix_str(f"{run.name} ({run.minutes:g} min)")
+                report = execute(run, args.results)
+                tqdm.write(f"{run.name}: {report['steps_per_episode']:.1f} steps, "
+                           f"{report['arrivals_per_episode']:.2f} arrivals, "
+                           f"{report['detections_per_episode']:.2f} detected per episode")
+        except KeyboardInterrupt:
+            print("acs-results: interrupted; finished runs are kept", file=sys.stderr)
+            return 130
+        except RuntimeError as exc:
+            print(f"acs-results: error: {exc}", file=sys.stderr)
+            return 1
+        for group, name in ship_best(default_runs(), args.results).items():
+            print(f"shipped {name} as policies/{group}/policy.pt")
+    doc = render(args.results, args.docs, INTRO + f"\nPage written {date.today()}.\n")
+    print(f"wrote {doc}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,203 @@
+"""``docs/results.md`` and its learning-curve plots, written from the run records in ``results/``.
+
+Nothing here trains or evaluates: it reads ``results/<run>/run.json``, ``eval.json`` and
+``progress.jsonl`` (see :mod:`agents.reproduce`) and writes Markdown and PNG files, so the
+document can be rebuilt at any time from what is committed.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from acs_bridge.atomic import write_bytes_atomic
+
+PAPER_TABLE_1 = {
+    ("wargame", 3, "maddpg"): (534.0, 1.89),
+    ("wargame", 3, "mardpg"): (429.0, 2.23),
+    ("wargame", 4, "maddpg"): (828.0, 0.93),
+    ("wargame", 4, "mardpg"): (612.0, 2.02),
+}
+"""The paper's Table 1: (scenario, agents, algorithm) -> (steps, arrivals) per episode."""
+
+ALGO_NAMES = {"maddpg": "MADDPG", "mardpg": "fast-MARDPG", "greedy": "greedy (scripted)"}
+"""How each algorithm is named in the document."""
+
+METRICS = ("steps_per_episode", "arrivals_per_episode", "detections_per_episode",
+           "collisions_per_episode")
+"""Report keys shown with their 95% intervals."""
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One recorded run: what it was, how it trained, how it scored."""
+
+    name: str
+    """Folder name under ``results/``."""
+    run: dict[str, Any]
+    """``run.json``: scenario, agents, algo, seed, minutes, commands, hparams."""
+    report: dict[str, Any]
+    """``eval.json`` without per-episode rows."""
+    progress: list[dict[str, Any]]
+    """The trainer's progress lines (empty for scripted references)."""
+
+    @property
+    def key(self) -> tuple[str, int, str]:
+        """(scenario, agents, algorithm)."""
+        return self.run["scenario"], int(self.run["agents"]), self.run["algo"]
+
+
+def load_records(results: Path) -> list[RunRecord]:
+    """Every run under ``results`` whose evaluation is recorded, sorted by name."""
+    records = []
+    for folder in sorted(p for p in results.iterdir() if (p / "eval.json").exists()):
+        progress_path = folder / "progress.jsonl"
+        progress = ([json.loads(line) for line in progress_path.read_text().splitlines()
+                     if line.strip()] if progress_path.exists() else [])
+        records.append(RunRecord(folder.name, json.loads((folder / "run.json").read_text()),
+                                 json.loads((folder / "eval.json").read_text()), progress))
+    return records
+
+
+def _cell(report: dict[str, Any], key: str) -> str:
+    return f"{report[key]:.1f} ± {report[key + '_ci95']:.1f}"
+
+
+def _train_minutes(record: RunRecord) -> str:
+    wall = record.run.get("train_wall_s")
+    return "—" if wall is None else f"{wall / 60:.1f}"
+
+
+def _row(label: str, record: RunRecord) -> str:
+    r = record.report
+    return (f"| {label} | {r['episodes']} | {_cell(r, 'steps_per_episode')} | "
+            f"{_cell(r, 'arrivals_per_episode')} | {_cell(r, 'detections_per_episode')} | "
+            f"{_cell(r, 'collisions_per_episode')} | {r['success_rate']:.1%} | "
+            f"{_train_minutes(record)} |")
+
+
+HEADER = ("| run | episodes | steps per episode | arrivals per episode | UAVs detected per "
+          "episode | collisions per episode | success | training (min) |\n"
+          "|---|---:|---:|---:|---:|---:|---:|---:|")
+"""Columns of every results table (values: mean ± 95% interval half-width)."""
+
+
+def _seed_mean(records: list[RunRecord], key: str) -> tuple[float, float]:
+    """Mean over seeds of a metric and a 95% interval over the seed means (0 for one seed)."""
+    values = [r.report[key] for r in records]
+    mean = sum(values) / len(values)
+    if len(values) < 2:
+        return mean, 0.0
+    var = sum((v - mean) ** 2 for v in values) / (len(values) - 1)
+    return mean, 1.96 * math.sqrt(var / len(values))
+
+
+def table_section(scenario: str, agents: int, records: list[RunRecord]) -> str:
+    """Markdown for one (scenario, agents): the paper's rows, ours per seed, the seed means."""
+    lines = [HEADER]
+    by_algo: dict[str, list[RunRecord]] = defaultdict(list)
+    for record in records:
+        by_algo[record.run["algo"]].append(record)
+    for algo in ("maddpg", "mardpg"):
+        if (scenario, agents, algo) in PAPER_TABLE_1:
+            steps, arrivals = PAPER_TABLE_1[(scenario, agents, algo)]
+            lines.append(f"| paper, {ALGO_NAMES[algo]} | — | {steps:.0f} | {arrivals:.2f} | — "
+                         f"| — | — | — |")
+    for algo in ("maddpg", "mardpg", "greedy"):
+        for record in sorted(by_algo.get(algo, []), key=lambda r: r.run["seed"]):
+            lines.append(_row(f"ours, {ALGO_NAMES[algo]}, seed {record.run['seed']}", record))
+        if len(by_algo.get(algo, [])) > 1:
+            cells = [f"{m:.1f} ± {h:.1f}" for m, h in
+                     (_seed_mean(by_algo[algo], k) for k in METRICS)]
+            success = _seed_mean(by_algo[algo], "success_rate")[0]
+            lines.append(f"| **ours, {ALGO_NAMES[algo]}, mean of {len(by_algo[algo])} seeds** "
+                         f"| — | {' | '.join(cells)} | {success:.1%} | — |")
+    return "\n".join(lines)
+
+
+def goal_lines(records: list[RunRecord]) -> list[str]:
+    """One line per paper goal for fast-MARDPG: reached or not, by its best seed and mean."""
+    lines = []
+    for agents in (3, 4):
+        runs = [r for r in records if r.key == ("wargame", agents, "mardpg")]
+        steps_goal, arrivals_goal = PAPER_TABLE_1[("wargame", agents, "mardpg")]
+        if not runs:
+            lines.append(f"- wargame, {agents} UAVs: no fast-MARDPG run recorded yet.")
+            continue
+        best = max(runs, key=lambda r: (r.report["arrivals_per_episode"],
+                                        -r.report["steps_per_episode"]))
+        b = best.report
+        reached = (b["steps_per_episode"] <= steps_goal
+                   and b["arrivals_per_episode"] >= arrivals_goal)
+        lines.append(
+            f"- wargame, {agents} UAVs, goal at most {steps_goal:.0f} steps and at least "
+            f"{arrivals_goal:.2f} arrivals: **{'reached' if reached else 'not reached'}** — "
+            f"best seed ({best.name}) {b['steps_per_episode']:.1f} steps, "
+            f"{b['arrivals_per_episode']:.2f} arrivals, "
+            f"{b['detections_per_episode']:.2f} UAVs detected per episode, "
+            f"in {_train_minutes(best)} min of training.")
+    return lines
+
+
+def plot_learning_curves(records: list[RunRecord], scenario: str, agents: int) -> bytes:
+    """PNG of the trainers' rolling arrivals and returns against training minutes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = {"maddpg": "tab:blue", "mardpg": "tab:red"}
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for record in records:
+        points = [p for p in record.progress if p.get("arrivals") is not None]
+        if not points:
+            continue
+        minutes = [p["elapsed_s"] / 60 for p in points]
+        style = {"color": colours.get(record.run["algo"], "gray"), "alpha": 0.8,
+                 "label": f"{ALGO_NAMES[record.run['algo']]} seed {record.run['seed']}"}
+        top.plot(minutes, [p["arrivals"] for p in points], **style)
+        bottom.plot(minutes, [p["mean_reward"] for p in points], **style)
+    top.set_ylabel("arrivals per episode\n(last 100 training episodes)")
+    bottom.set_ylabel("episode return\n(mean over UAVs)")
+    bottom.set_xlabel("training wall-clock, minutes (2-core machine)")
+    top.set_title(f"{scenario}, {agents} UAVs: learning curves (with exploration noise)")
+    top.legend(fontsize=8)
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100)
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
+    """Write ``docs/results.md`` and ``docs/figures/learning-*.png``; returns the doc path."""
+    records = load_records(results)
+    groups: dict[tuple[str, int], list[RunRecord]] = defaultdict(list)
+    for record in records:
+        groups[(record.run["scenario"], int(record.run["agents"]))].append(record)
+    parts = [intro.strip(), "## Goals", *goal_lines(records)]
+    for (scenario, agents), members in sorted(groups.items()):
+        learned = [r for r in members if r.progress]
+        parts += [f"## {scenario}, {agents} UAVs", table_section(scenario, agents, members)]
+        if learned:
+            figure = docs / "figures" / f"learning-{scenario}{agents}.png"
+            write_bytes_atomic(figure, plot_learning_curves(learned, scenario, agents))
+            parts.append(f"![learning curves, {scenario} with {agents} UAVs]"
+                         f"(figures/{figure.name})")
+    parts.append("## Exact commands")
+    for record in records:
+        parts.append(f"- `{record.name}`: `{record.run['train_command']}` then "
+                     f"`{record.run['eval_command']}`" if "train_command" in record.run
+                     else f"- `{record.name}`: `{record.run['eval_command']}`")
+    if tail:
+        parts.append(tail.strip())
+    doc = docs / "results.md"
+    write_bytes_atomic(doc, ("\n\n".join(parts) + "\n").encode())
+    return doc

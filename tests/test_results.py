@@ -1,0 +1,74 @@
+"""The reproduction's run matrix and the results page rendered from run records."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from agents import eval_cli, train_cli
+from agents.reproduce import default_runs
+from agents.results_cli import main as results_main
+from agents.results_doc import load_records, render
+
+
+def test_matrix_covers_the_issue_and_its_commands_parse() -> None:
+    runs = default_runs(minutes=12, spread_minutes=4)
+    names = {r.name for r in runs}
+    assert {f"wargame3-{a}-s{s}" for a in ("maddpg", "mardpg") for s in (0, 1, 2)} <= names
+    assert {"wargame4-maddpg-s0", "wargame4-mardpg-s0", "spread3-mardpg-s0"} <= names
+    assert len(names) == len(runs)
+    for run in runs:
+        train = train_cli.build_parser().parse_args(run.train_command()[1:])
+        assert (train.algo, train.agents, train.seed) == (run.algo, run.agents, run.seed)
+        assert train.minutes == (4 if run.scenario == "spread" else 12)
+        evaluated = eval_cli.build_parser().parse_args(run.eval_command()[1:])
+        assert evaluated.episodes == 1000
+
+
+def record(results: Path, name: str, algo: str, seed: int, steps: float,
+           arrivals: float) -> None:
+    folder = results / name
+    folder.mkdir(parents=True)
+    run = {"scenario": "wargame", "agents": 3, "algo": algo, "seed": seed, "minutes": 10,
+           "train_wall_s": 615.0, "train_command": f"acs-train --algo {algo}",
+           "eval_command": "acs-eval x"}
+    report = {"episodes": 1000, "success_rate": 0.25}
+    for key, value in (("steps_per_episode", steps), ("arrivals_per_episode", arrivals),
+                       ("detections_per_episode", 1.5), ("collisions_per_episode", 0.1)):
+        report[key], report[f"{key}_ci95"] = value, 0.5
+    (folder / "run.json").write_text(json.dumps(run))
+    (folder / "eval.json").write_text(json.dumps(report))
+    lines = [{"elapsed_s": 60.0 * i, "arrivals": 0.5 * i, "mean_reward": -100.0 * (5 - i)}
+             for i in range(5)]
+    (folder / "progress.jsonl").write_text("".join(json.dumps(p) + "\n" for p in lines))
+
+
+def test_page_puts_ours_beside_the_paper_and_judges_the_goal(tmp_path: Path) -> None:
+    results, docs = tmp_path / "results", tmp_path / "docs"
+    record(results, "wargame3-mardpg-s0", "mardpg", 0, 420.0, 2.5)
+    record(results, "wargame3-mardpg-s1", "mardpg", 1, 600.0, 1.5)
+    record(results, "wargame3-maddpg-s0", "maddpg", 0, 700.0, 2.0)
+    assert [r.name for r in load_records(results)] == [
+        "wargame3-maddpg-s0", "wargame3-mardpg-s0", "wargame3-mardpg-s1"]
+    page = render(results, docs, "# Results").read_text()
+    assert "| paper, fast-MARDPG | — | 429 | 2.23 |" in page
+    assert "| ours, fast-MARDPG, seed 0 | 1000 | 420.0 ± 0.5 | 2.5 ± 0.5 |" in page
+    # two seeds: mean 510 steps, interval 1.96 * sd / sqrt(2) = 1.96 * 127.3 / 1.414 = 176.4
+    assert "mean of 2 seeds** | — | 510.0 ± 176.4 | 2.0 ± 1.0 |" in page
+    assert "at least 2.23 arrivals: **reached** — best seed (wargame3-mardpg-s0)" in page
+    assert "wargame, 4 UAVs: no fast-MARDPG run recorded yet." in page
+    png = (docs / "figures" / "learning-wargame3.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and "figures/learning-wargame3.png" in page
+
+
+def test_goal_not_reached_is_said(tmp_path: Path) -> None:
+    results = tmp_path / "results"
+    record(results, "wargame3-mardpg-s0", "mardpg", 0, 700.0, 2.5)
+    page = render(results, tmp_path, "# R").read_text()
+    assert "**not reached** — best seed (wargame3-mardpg-s0) 700.0 steps, 2.50 arrivals" in page
+
+
+@pytest.mark.parametrize("argv", [["--minutes", "0"], ["--only", "nonsense"]])
+def test_bad_flags_are_refused(argv: list[str], capsys: pytest.CaptureFixture) -> None:
+    assert results_main(argv) == 2
+    assert "acs-results: error" in capsys.readouterr().err
