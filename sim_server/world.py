@@ -55,6 +55,8 @@ class BatchedWorlds:
         self.target_truth = {"enu": np.zeros((k, t, 3)), "lla": np.zeros((k, t, 3)),
                              "ecef": np.zeros((k, t, 3))}
         self.rngs: list[np.random.Generator] = []
+        self.on_reset: list[Callable[[BatchedWorlds, np.ndarray], None]] = []
+        """Called as ``hook(self, worlds)`` after :meth:`reset_worlds` drew new layouts."""
 
     def reset_all(self, seed: int | None) -> None:
         """Reseed every world from ``seed`` and draw fresh layouts."""
@@ -68,7 +70,8 @@ class BatchedWorlds:
 
         The static truth arrays are replaced, not written in place, so a state returned
         earlier keeps showing the layout it was taken from. The geodesy of every reset
-        world's radars and targets is done in one batch (one PROJ call per kind).
+        world's radars and targets is done in one batch (one PROJ call per kind). Then every
+        :attr:`on_reset` hook is told which worlds were reset.
         """
         if len(worlds) == 0:
             return
@@ -81,6 +84,8 @@ class BatchedWorlds:
             ecef = self.frame.enu_to_ecef(truth["enu"][worlds])
             truth["ecef"][worlds] = ecef
             truth["lla"][worlds] = ecef_to_lla(ecef)
+        for hook in self.on_reset:
+            hook(self, worlds)
 
     def _reset_world(self, w: int) -> None:
         """Start a new episode in world ``w`` (static truth arrays already detached).
