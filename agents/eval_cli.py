@@ -2,7 +2,8 @@
 
     acs-eval runs/wargame/policy.pt --episodes 1000 --json runs/wargame/eval.json
 
-Starts the server (scenario and agent count from the checkpoint's meta unless given), the
+Starts the server (engine, scenario and agent count from the checkpoint's meta unless given:
+``--engine jsbsim`` evaluates a policy trained on the built-in engine on JSBSim), the
 evaluator (``acs-evaluator``) and the agent (``acs-agent CHECKPOINT``, deterministic) as
 separate processes on a free loopback endpoint, waits for ``--episodes`` episodes, prints the
 Markdown table and writes the JSON report (``episodes``, ``steps_per_episode``,
@@ -23,6 +24,8 @@ from agents.evaluator import READY_LINE
 from agents.procs import module, stop_all, wait_for_line
 
 SIM = "eval"
+SERVED_AS = {"acs-like": "acs"}
+"""``acs-server --engine`` name of an engine whose ``info.engine`` (kept in meta) differs."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=1000)
     p.add_argument("--json", type=Path, default=None, help="write the report here")
     p.add_argument("--worlds", type=int, default=8, help="K batched worlds")
+    p.add_argument("--engine", default=None,
+                   help="acs-server --engine (acs, mpe, jsbsim); default: the checkpoint's")
     p.add_argument("--scenario", default=None, help="default: the checkpoint's")
     p.add_argument("--agents", type=int, default=None, help="default: the checkpoint's")
     p.add_argument("--seed", type=int, default=12345, help="seed of the server's layouts")
@@ -60,6 +65,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"acs-eval: error: {exc}", file=sys.stderr)
         return 2
     scenario = args.scenario or meta.get("scenario_source") or meta["scenario"]
+    trained_on = meta.get("engine", "acs")
+    engine = args.engine or SERVED_AS.get(trained_on, trained_on)
     agents = args.agents or len(meta["agents"])
     label = args.label or f"{args.checkpoint.parent.name or args.checkpoint.name}"
     report = args.json or args.checkpoint.with_name("eval.json")
@@ -69,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     procs: list[subprocess.Popen] = []
     try:
         procs.append(subprocess.Popen(module(
-            "sim_server", "--listen", endpoint, "--sim", SIM, "--scenario", scenario,
+            "sim_server", "--listen", endpoint, "--sim", SIM, "--engine", engine,
+            "--scenario", scenario,
             "--agents", str(agents), "--worlds", str(args.worlds), "--seed", str(args.seed),
             "--command-timeout", "60", "--log-level", "WARNING")))
         evaluator = subprocess.Popen(module(

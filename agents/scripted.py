@@ -16,8 +16,16 @@ from agents.obs_view import ObservationView
 class GreedyPolicy:
     """Nearest unfound target, full speed; holds heading when every target is found."""
 
+    NEEDS = ("self_vel", "target_rel", "target_found")
+    """Observation fields the policy reads."""
+
     def __init__(self, info: EngineInfo) -> None:
         self.view = ObservationView(info)
+        missing = [name for name in self.NEEDS if name not in self.view.slices]
+        if missing:
+            raise ValueError(f"the greedy policy needs observation fields {list(self.NEEDS)}; "
+                             f"engine {info.engine!r} ({info.scenario}) has no {missing}: "
+                             "fly a trained checkpoint instead (acs-agent CHECKPOINT)")
         self.v_max = info.v_max
 
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

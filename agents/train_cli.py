@@ -1,6 +1,7 @@
 """``acs-train``: one command that trains a policy through the gateway.
 
     acs-train --algo mardpg --scenario wargame --agents 3 --worlds 16 --minutes 30
+    acs-train --engine mpe --scenario simple_spread:max_cycles=45 --minutes 30
 
 Starts three processes talking over Zenoh on a free loopback endpoint: the server
 (``acs-server`` with ``--worlds K``), the trainer (``acs-trainer``) and the agent
@@ -50,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="acs-train", description=__doc__.splitlines()[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--algo", choices=ALGOS, default="mardpg")
+    p.add_argument("--engine", default="acs",
+                   help="engine of the server (acs-server --engine: acs, mpe, jsbsim)")
     p.add_argument("--scenario", default="wargame", help="built-in name or TOML file")
     p.add_argument("--agents", type=int, default=3)
     p.add_argument("--worlds", type=int, default=16, help="K batched worlds")
@@ -95,10 +98,10 @@ def child_commands(args: argparse.Namespace, endpoint: str, out: Path,
     if args.resume is not None:
         trainer += ["--resume", str(args.resume)]
     return {
-        "server": module("sim_server", "--listen", endpoint, "--sim", SIM, "--scenario",
-                         args.scenario, "--agents", str(args.agents), "--worlds",
-                         str(args.worlds), "--seed", str(args.seed), "--command-timeout",
-                         "30", "--log-level", "WARNING"),
+        "server": module("sim_server", "--listen", endpoint, "--sim", SIM, "--engine",
+                         args.engine, "--scenario", args.scenario, "--agents", str(args.agents),
+                         "--worlds", str(args.worlds), "--seed", str(args.seed),
+                         "--command-timeout", "30", "--log-level", "WARNING"),
         "trainer": module("agents.trainer", *common, *trainer),
         "agent": module("agents.act", *common, "--train", "--seed", str(args.seed),
                         "--idle-timeout", "60"),

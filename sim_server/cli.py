@@ -51,8 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--engine", choices=sorted(ENGINES), default=DEFAULT_ENGINE,
                    help="engine behind the gateway (acs: the built-in ACS-like engine)")
     p.add_argument("--scenario", default="wargame",
-                   help="scenario of the engine: for acs a built-in name (wargame, spread) "
-                   "or a TOML file")
+                   help="scenario of the engine: for acs and jsbsim a built-in name (wargame, "
+                   "spread) or a TOML file; for mpe simple_spread[:max_cycles=N,local_ratio=X]"
+                   " (docs/engines.md)")
     p.add_argument("--agents", type=positive_int, default=None,
                    help="number of UAVs (and targets); default: the scenario's")
     p.add_argument("--worlds", type=positive_int, default=1, help="K worlds stepped together")

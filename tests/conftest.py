@@ -7,6 +7,7 @@ import sys
 from collections.abc import Callable, Iterator
 
 import pytest
+from support import Proc
 
 from acs_bridge.client import Client
 from acs_bridge.session import free_loopback_endpoint
@@ -48,3 +49,12 @@ def start_server() -> Iterator[Callable[..., subprocess.Popen]]:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+@pytest.fixture
+def procs() -> Iterator[list[Proc]]:
+    """Child processes of one test (:class:`support.Proc`); all are stopped at teardown."""
+    started: list[Proc] = []
+    yield started
+    for proc in started:
+        proc.stop()

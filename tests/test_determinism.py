@@ -6,10 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import assert_identical, commands, trajectory
 
-from acs_bridge.client import Client, GatewayError
+from acs_bridge.client import Client
 from acs_bridge.local import LocalBackend
-from acs_bridge.messages import COMMAND_SOURCES, Frame
+from acs_bridge.messages import COMMAND_SOURCES
 from sim_server.config import Scenario, load_scenario
 from sim_server.engine import AcsEngine
 
@@ -19,54 +20,6 @@ AGENT = "det"  # the same agent name on both sides, so refusal events match too
 
 def local(scenario: Scenario, n_worlds: int = 1) -> LocalBackend:
     return LocalBackend(AcsEngine(scenario, n_worlds=n_worlds), sim=SIM, agent=AGENT)
-
-
-def commands(n_worlds: int, n_uavs: int, steps: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """A fixed sequence of random speeds and un-normalised 3-D directions."""
-    rng = np.random.default_rng(123)
-    return [(rng.uniform(12.0, 35.0, (n_worlds, n_uavs)), rng.normal(size=(n_worlds, n_uavs, 3)))
-            for _ in range(steps)]
-
-
-def trajectory(backend: LocalBackend | Client, seed: int,
-               sequence: list[tuple[np.ndarray, np.ndarray]],
-               refuse_at: int | None = None) -> list[Frame]:
-    """Reset with ``seed`` and apply ``sequence``; before step ``refuse_at`` a bad command."""
-    frames = [backend.reset(seed)]
-    for i, (velocity, direction) in enumerate(sequence):
-        if i == refuse_at:
-            with pytest.raises(GatewayError, match="bad_value"):
-                backend.step(velocity + 100.0, direction)
-        frames.append(backend.step(velocity, direction))
-    return frames
-
-
-def arrays(frame: Frame) -> dict[str, np.ndarray]:
-    """Every array of a frame by a dotted name: state, every entity's truth, applied commands."""
-    s = frame.state
-    out = {name: getattr(s, name) for name in ("obs", "reward", "terminated", "truncated",
-                                               "episode", "episode_step", "reset")}
-    for group in ("uav", "radar", "target"):
-        out.update({f"{group}.{key}": value for key, value in getattr(s, group).items()})
-    for name in ("applied_velocity", "applied_direction", "applied_source"):
-        if getattr(frame, name) is not None:
-            out[name] = getattr(frame, name)
-    return out
-
-
-def assert_identical(a: list[Frame], b: list[Frame]) -> None:
-    """Frames equal bit for bit: same dtypes, shapes and bytes, same events."""
-    assert len(a) == len(b)
-    for fa, fb in zip(a, b, strict=True):
-        assert (fa.sim, fa.tick, fa.time_s) == (fb.sim, fb.tick, fb.time_s)
-        xa, xb = arrays(fa), arrays(fb)
-        assert xa.keys() == xb.keys()
-        for key, value in xa.items():
-            other = np.asarray(xb[key])
-            value = np.asarray(value)
-            assert (value.dtype, value.shape) == (other.dtype, other.shape), key
-            assert value.tobytes() == other.tobytes(), f"tick {fa.tick}: {key} differs"
-        assert fa.state.events == fb.state.events, f"tick {fa.tick}: events differ"
 
 
 def short_scenario(tmp_path: Path, max_steps: int) -> Path:

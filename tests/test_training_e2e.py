@@ -14,13 +14,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from support import train_command
 
 from agents.checkpoint import load_checkpoint
 from agents.procs import wait_for_line
 from sim_server.config import SCENARIO_DIR
-
-TINY = ["--set", "batch_size=64", "--set", "warmup_steps=100", "--set", "buffer_size=2000",
-        "--worlds", "4", "--agents", "3", "--publish-every", "5", "--no-bar"]
 
 
 @pytest.fixture
@@ -30,10 +28,6 @@ def scenario(tmp_path: Path) -> Path:
     path = tmp_path / "tiny.toml"
     path.write_text(text.replace("max_steps = 1000", "max_steps = 50"))
     return path
-
-
-def _train(*args: str) -> list[str]:
-    return [sys.executable, "-m", "agents.train_cli", *TINY, *args]
 
 
 def _versions(agent_log: Path) -> list[int]:
@@ -48,7 +42,7 @@ def _updates_in_checkpoint_line(line: str) -> int:
 
 def test_mardpg_trains_and_eval_reads_the_checkpoint(scenario: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    done = subprocess.run(_train("--algo", "mardpg", "--scenario", str(scenario),
+    done = subprocess.run(train_command("--algo", "mardpg", "--scenario", str(scenario),
                                  "--minutes", "2", "--updates", "150", "--out", str(out)),
                           capture_output=True, text=True, timeout=150)
     assert done.returncode == 0, done.stderr + done.stdout
@@ -74,8 +68,9 @@ def test_mardpg_trains_and_eval_reads_the_checkpoint(scenario: Path, tmp_path: P
 
 def test_sigint_keeps_a_checkpoint_and_resume_continues(scenario: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    proc = subprocess.Popen(_train("--algo", "maddpg", "--scenario", str(scenario), "--minutes",
-                                   "5", "--checkpoint-every", "1", "--out", str(out)),
+    proc = subprocess.Popen(train_command("--algo", "maddpg", "--scenario", str(scenario),
+                                          "--minutes", "5", "--checkpoint-every", "1",
+                                          "--out", str(out)),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         wait_for_line(proc, lambda line: _updates_in_checkpoint_line(line) > 0, timeout_s=60)
@@ -89,7 +84,7 @@ def test_sigint_keeps_a_checkpoint_and_resume_continues(scenario: Path, tmp_path
     assert first.learner.updates > 0
 
     resumed = tmp_path / "resumed"
-    done = subprocess.run(_train("--algo", "maddpg", "--scenario", str(scenario),
+    done = subprocess.run(train_command("--algo", "maddpg", "--scenario", str(scenario),
                                  "--minutes", "2", "--updates", "30", "--out", str(resumed),
                                  "--resume", str(out / "policy.pt")),
                           capture_output=True, text=True, timeout=150)

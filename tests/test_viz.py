@@ -9,17 +9,16 @@ with SIGINT must leave a complete recording.
 from __future__ import annotations
 
 import os
-import queue
 import signal
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support import DEADLINE_S, Proc, viz_args
 
 from acs_bridge.client import Client
 from acs_bridge.engine import STATUS_ARRIVED, STATUS_COLLIDING, STATUS_DETECTED
@@ -64,7 +63,6 @@ min_start_distance_m = 400.0
 max_steps = 40
 dt = 1.0
 """
-DEADLINE_S = 30.0
 
 
 @pytest.fixture(autouse=True)
@@ -76,75 +74,12 @@ def no_rerun_analytics(tmp_path_factory: pytest.TempPathFactory,
     monkeypatch.setenv("XDG_CONFIG_HOME", str(root / "config"))
 
 
-class Proc:
-    """A child process whose stderr lines are collected by a thread."""
-
-    def __init__(self, *args: str) -> None:
-        self.popen = subprocess.Popen([sys.executable, *args], stderr=subprocess.PIPE,
-                                      stdout=subprocess.DEVNULL, text=True,
-                                      env=dict(os.environ, PYTHONUNBUFFERED="1"))
-        self.lines: queue.SimpleQueue[str] = queue.SimpleQueue()
-        self.seen: list[str] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        for line in self.popen.stderr:
-            self.lines.put(line)
-
-    def wait_line(self, needle: str, timeout_s: float = DEADLINE_S) -> str:
-        """The first stderr line containing ``needle``; fails after the deadline."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                line = self.lines.get(timeout=max(0.0, min(0.2, deadline - time.monotonic())))
-            except queue.Empty:
-                assert self._reader.is_alive(), (  # stderr closed: the process is gone
-                    f"exited with {self.popen.poll()} before printing {needle!r}: {self.seen}")
-                assert time.monotonic() < deadline, f"no {needle!r} line: {self.seen}"
-                continue
-            self.seen.append(line)
-            if needle in line:
-                return line
-
-    def line(self, timeout_s: float) -> str | None:
-        """The next stderr line, or None if none comes within ``timeout_s``."""
-        try:
-            line = self.lines.get(timeout=timeout_s)
-        except queue.Empty:
-            return None
-        self.seen.append(line)
-        return line
-
-    def stop(self) -> None:
-        """Make sure the process is gone."""
-        if self.popen.poll() is None:
-            os.kill(self.popen.pid, signal.SIGCONT)
-            self.popen.kill()
-        self.popen.wait()
-
-
-@pytest.fixture
-def procs() -> Iterator[list[Proc]]:
-    """Child processes of one test; all are stopped at teardown."""
-    started: list[Proc] = []
-    yield started
-    for proc in started:
-        proc.stop()
-
-
 def logged_up_to(viz: Proc, timeout_s: float = 0.05) -> int:
     """The last tick of the visualiser's latest ``logged ticks a..b`` debug line, or -1."""
     viz.line(timeout_s)
     ends = [int(line.split("..")[1].split(" ")[0]) for line in viz.seen
             if "logged ticks " in line]
     return max(ends, default=-1)
-
-
-def viz_args(sim: str, endpoint: str, save: Path, *extra: str) -> list[str]:
-    """Command line of ``acs-viz`` (as a module, so no console script on PATH is needed)."""
-    return ["-m", "agents.viz.cli", "--sim", sim, "--endpoint", endpoint, "--save", str(save),
-            "--nice", "0", *extra]
 
 
 def drain(client: Client, timeout_s: float = 0.5) -> list[Frame]:
