@@ -6,19 +6,20 @@
 
 Runs already recorded in ``results/`` are skipped, so an interrupted reproduction continues
 where it stopped (delete ``results/<run>/`` to redo one). A full reproduction with the
-defaults takes about two hours on a 2-core machine.
+defaults takes about 80 minutes on a 2-core machine (two runs at a time).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from datetime import date
 from pathlib import Path
 
 from tqdm import tqdm
 
-from agents.reproduce import RESULTS_DIR, default_runs, execute, is_done, ship_best
+from agents.reproduce import RESULTS_DIR, Run, default_runs, execute, is_done, ship_best
 from agents.results_doc import render
 
 INTRO = """\
@@ -46,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-results``."""
     p = argparse.ArgumentParser(prog="acs-results", description=__doc__.splitlines()[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--minutes", type=float, default=10.0,
+    p.add_argument("--minutes", type=float, default=15.0,
                    help="training budget of each wargame run (the issue allows up to 30)")
     p.add_argument("--spread-minutes", type=float, default=5.0,
                    help="training budget of each spread run")
@@ -54,16 +55,36 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only these runs (names as in results/, e.g. wargame3-mardpg-s0)")
     p.add_argument("--render-only", action="store_true",
                    help="train nothing: rewrite docs/results.md from results/")
+    p.add_argument("--jobs", type=int, default=2,
+                   help="runs side by side (each trainer keeps one core busy)")
     p.add_argument("--results", type=Path, default=RESULTS_DIR)
     p.add_argument("--docs", type=Path, default=Path("docs"))
     return p
 
 
+def run_all(todo: list[Run], results: Path, jobs: int) -> None:
+    """Train and evaluate ``todo``, ``jobs`` at a time, with a progress bar over runs.
+
+    Each run's trainer is one busy thread, so on a 2-core machine two runs side by side
+    gather nearly twice the experience per wall-clock minute of one alone.
+    """
+    with tqdm(total=len(todo), desc="reproduction", unit="run") as bar, \
+            ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(execute, run, results): run for run in todo}
+        for future in as_completed(futures):
+            run, report = futures[future], future.result()
+            bar.update(1)
+            tqdm.write(f"{run.name}: {report['steps_per_episode']:.1f} steps, "
+                       f"{report['arrivals_per_episode']:.2f} arrivals, "
+                       f"{report['detections_per_episode']:.2f} detected per episode")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-results``."""
     args = build_parser().parse_args(argv)
-    if args.minutes <= 0 or args.spread_minutes <= 0:
-        print("acs-results: error: --minutes and --spread-minutes must be positive",
+    if args.minutes <= 0 or args.spread_minutes <= 0 or args.jobs < 1:
+        print("acs-results: error: --minutes and --spread-minutes must be positive, "
+              "--jobs at least 1",
               file=sys.stderr)
         return 2
     runs = default_runs(args.minutes, args.spread_minutes)
@@ -76,14 +97,8 @@ def main(argv: list[str] | None = None) -> int:
         runs = [r for r in runs if r.name in args.only]
     if not args.render_only:
         todo = [r for r in runs if not is_done(r, args.results)]
-        bar = tqdm(todo, desc="reproduction", unit="run")
         try:
-            for run in bar:
-                bar.set_postfix_str(f"{run.name} ({run.minutes:g} min)")
-                report = execute(run, args.results)
-                tqdm.write(f"{run.name}: {report['steps_per_episode']:.1f} steps, "
-                           f"{report['arrivals_per_episode']:.2f} arrivals, "
-                           f"{report['detections_per_episode']:.2f} detected per episode")
+            run_all(todo, args.results, args.jobs)
         except KeyboardInterrupt:
             print("acs-results: interrupted; finished runs are kept", file=sys.stderr)
             return 130
