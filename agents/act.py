@@ -83,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", choices=sorted(POLICIES), default="greedy")
     p.add_argument("--train", action="store_true",
                    help="act for a trainer: its weights and its exploration noise")
+    p.add_argument("--clamp-speed", action="store_true",
+                   help="fly a checkpoint trained for another speed range: its speeds as it "
+                   "learned them, clipped into the engine's range (e.g. on --engine jsbsim)")
     p.add_argument("--noise", type=float, default=0.0,
                    help="Gaussian exploration std (learned policies, not with --train)")
     p.add_argument("--seed", type=int, default=0, help="seed of the exploration noise")
@@ -179,7 +182,9 @@ def make_policy(args: argparse.Namespace, client: Client,
     info = client.info.engine
     rng = np.random.default_rng(args.seed)
     if args.checkpoint is not None:
-        policy = LearnedPolicy.from_checkpoint(args.checkpoint, info, noise_std=args.noise,
+        policy = LearnedPolicy.from_checkpoint(args.checkpoint, info,
+                                               clamp_speed=args.clamp_speed,
+                                               noise_std=args.noise,
                                                rng=rng)
         log.info("flying %s with %s (%s)", list(info.agents), args.checkpoint,
                  policy.learner.algo)

@@ -82,9 +82,11 @@ def meta_from_info(info: EngineInfo) -> dict[str, Any]:
     }
 
 
-def check_compatible(meta: dict[str, Any], info: EngineInfo) -> None:
+def check_compatible(meta: dict[str, Any], info: EngineInfo,
+                     any_speed_range: bool = False) -> None:
     """Raise :class:`CheckpointError` unless ``info`` matches the agent count, observation
-    layout (field names and sizes) and speed range recorded in ``meta``.
+    layout (field names and sizes) and speed range recorded in ``meta`` (the speed range is
+    not compared with ``any_speed_range``).
 
     Agent ids, scenario and units are not compared: the same policy may fly renamed UAVs.
     """
@@ -97,7 +99,8 @@ def check_compatible(meta: dict[str, Any], info: EngineInfo) -> None:
     now = [(f.name, f.size) for f in info.observation]
     if trained != now:
         problems.append(f"observation layout differs: trained {trained}, engine {now}")
-    if (meta.get("v_min"), meta.get("v_max")) != (info.v_min, info.v_max):
+    if not any_speed_range and (meta.get("v_min"), meta.get("v_max")) != (info.v_min,
+                                                                            info.v_max):
         problems.append(f"speed range differs: trained [{meta.get('v_min')}, "
                         f"{meta.get('v_max')}] m/s, engine [{info.v_min}, {info.v_max}]")
     if problems:

@@ -4,7 +4,9 @@
 
 Starts each as its own process talking over Zenoh on loopback: the ACS-like server, the
 evaluator (``acs-evaluator``), the Rerun recorder (``acs-viz --save``) and the agent
-(``acs-agent``, the greedy scripted policy until a trained one is shipped). It waits for
+(``acs-agent`` flying the trained policy shipped for the scenario and agent count, the one
+``policies/best.json`` names; ``--policy greedy`` flies the scripted baseline, and a
+scenario with no shipped policy falls back to it, saying so). It waits for
 the evaluator to report ``--episodes`` episodes, prints its table, and stops everything
 (also on Ctrl-C). Outputs go to ``--out`` (default ``runs/``).
 """
@@ -12,6 +14,7 @@ the evaluator to report ``--episodes`` episodes, prints its table, and stops eve
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -22,6 +25,9 @@ from agents.procs import module, stop_all, wait_for_line
 from agents.viz.cli import READY_LINE as VIZ_READY_LINE
 
 SIM = "demo"
+POLICY_DIRS = (Path(__file__).resolve().parent.parent / "policies", Path("policies"))
+"""Where shipped policies (``policies/best.json`` and its groups) are looked for: beside the
+package (a checkout), then in the working directory (an installed package, the image)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,18 +37,55 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="wargame")
     p.add_argument("--agents", type=int, default=3)
     p.add_argument("--episodes", type=int, default=5)
+    p.add_argument("--worlds", type=int, default=1, help="K batched worlds of the server")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("runs"))
     p.add_argument("--no-record", action="store_true", help="do not write a Rerun recording")
+    p.add_argument("--policy", default=None,
+                   help="checkpoint to fly, or 'greedy' (default: the shipped policy of the "
+                   "scenario and agent count)")
     return p
+
+
+def shipped_policy(scenario: str, agents: int) -> Path:
+    """The trained policy shipped for ``scenario`` with ``agents`` UAVs: the group that
+    ``policies/best.json`` names for it, in the first folder of :data:`POLICY_DIRS` that has
+    one (a path that does not exist when none is shipped)."""
+    task = f"{scenario}{agents}"
+    for folder in POLICY_DIRS:
+        try:
+            group = json.loads((folder / "best.json").read_text())[task]
+        except (OSError, ValueError, KeyError):
+            continue
+        return folder / group / "policy.pt"
+    return POLICY_DIRS[0] / task / "policy.pt"
+
+
+def agent_arguments(policy: str | None, scenario: str, agents: int) -> list[str]:
+    """``acs-agent``'s positional arguments: a checkpoint, or none for the greedy policy."""
+    if policy == "greedy":
+        return []
+    if policy is not None:
+        return [policy]
+    shipped = shipped_policy(scenario, agents)
+    if shipped.exists():
+        return [str(shipped)]
+    print(f"acs-demo: no trained policy shipped for {scenario} with {agents} UAVs "
+          f"({shipped}); flying the greedy scripted policy", file=sys.stderr)
+    return []
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-demo``."""
     args = build_parser().parse_args(argv)
-    if args.episodes < 1 or args.agents < 1:
-        print("acs-demo: error: --episodes and --agents must be at least 1", file=sys.stderr)
+    if args.episodes < 1 or args.agents < 1 or args.worlds < 1:
+        print("acs-demo: error: --episodes, --agents and --worlds must be at least 1",
+              file=sys.stderr)
         return 2
+    if args.policy not in (None, "greedy") and not Path(args.policy).exists():
+        print(f"acs-demo: error: no checkpoint {args.policy}", file=sys.stderr)
+        return 2
+    policy = agent_arguments(args.policy, args.scenario, args.agents)
     endpoint = free_loopback_endpoint()
     common = ["--sim", SIM, "--connect", endpoint]
     args.out.mkdir(parents=True, exist_ok=True)
@@ -51,7 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         procs.append(subprocess.Popen(module(
             "sim_server", "--listen", endpoint, "--sim", SIM, "--scenario", args.scenario,
-            "--agents", str(args.agents), "--seed", str(args.seed), "--log-level", "WARNING")))
+            "--agents", str(args.agents), "--worlds", str(args.worlds), "--seed", str(args.seed),
+            "--log-level", "WARNING")))
         evaluator = subprocess.Popen(module(
             "agents.evaluator", *common, "--episodes", str(args.episodes), "--json",
             str(report), "--log-level", "INFO"), stdout=subprocess.PIPE, text=True)
@@ -63,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
                                    stdout=subprocess.PIPE, text=True)
             procs.append(viz)
             wait_for_line(viz, VIZ_READY_LINE, timeout_s=60)
-        procs.append(subprocess.Popen(module("agents.act", *common, "--log-level", "WARNING")))
+        procs.append(subprocess.Popen(module("agents.act", *policy, *common,
+                                             "--log-level", "WARNING")))
         out, _ = evaluator.communicate()
         print(out, end="")
     except KeyboardInterrupt:

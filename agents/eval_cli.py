@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--agents", type=int, default=None, help="default: the checkpoint's")
     p.add_argument("--seed", type=int, default=12345, help="seed of the server's layouts")
     p.add_argument("--label", default=None, help="row label of the table")
+    p.add_argument("--clamp-speed", action="store_true",
+                   help="accept an engine with another speed range (acs-agent --clamp-speed)")
     return p
 
 
@@ -86,9 +88,14 @@ def main(argv: list[str] | None = None) -> int:
             stdout=subprocess.PIPE, text=True)
         procs.append(evaluator)
         wait_for_line(evaluator, READY_LINE, timeout_s=60)
-        procs.append(subprocess.Popen(module("agents.act", str(args.checkpoint), *common,
-                                             "--log-level", "WARNING")))
+        agent = subprocess.Popen(module(
+            "agents.act", str(args.checkpoint), *common, "--log-level", "WARNING",
+            *(["--clamp-speed"] if args.clamp_speed else [])))
+        procs.append(agent)
         out, _ = evaluator.communicate()
+        if agent.poll() not in (None, 0):
+            report.unlink(missing_ok=True)   # the agent never flew: no report to trust
+            raise RuntimeError(f"the agent failed (exit {agent.returncode}); see its error above")
         print(out, end="")
     except KeyboardInterrupt:
         print("acs-eval: interrupted; stopping", file=sys.stderr)

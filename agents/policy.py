@@ -68,6 +68,9 @@ class LearnedPolicy:
                  rng: np.random.Generator | None = None, version: int = -1) -> None:
         _check_meta_fits(learner, info)
         self.learner, self.v_min, self.v_max = learner, info.v_min, info.v_max
+        """Speed range the actions map onto (the engine's, or the trained one when clamped)."""
+        self.engine_speed = (info.v_min, info.v_max)
+        """Speeds sent are clipped into this, the engine's range."""
         self.noise_std = noise_std
         self.rng = rng if rng is not None else np.random.default_rng()
         self.version = version
@@ -75,12 +78,20 @@ class LearnedPolicy:
         self.hidden: np.ndarray | None = None
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, info: EngineInfo,
+    def from_checkpoint(cls, path: str | Path, info: EngineInfo, clamp_speed: bool = False,
                         **kwargs: Any) -> LearnedPolicy:
-        """Load a checkpoint's actors after checking it fits ``info`` (``CheckpointError``)."""
+        """Load a checkpoint's actors after checking it fits ``info`` (``CheckpointError``).
+
+        With ``clamp_speed`` an engine with another speed range is accepted: the policy's
+        speeds keep the meaning it learned (the trained range) and are clipped into the
+        engine's, which is how "the same commands" reach a different airframe.
+        """
         ckpt = load_checkpoint(path)
-        check_compatible(ckpt.meta, info)
-        return cls(ckpt.learner, info, **kwargs)
+        check_compatible(ckpt.meta, info, any_speed_range=clamp_speed)
+        policy = cls(ckpt.learner, info, **kwargs)
+        if clamp_speed:
+            policy.v_min, policy.v_max = float(ckpt.meta["v_min"]), float(ckpt.meta["v_max"])
+        return policy
 
     @classmethod
     def from_weights(cls, weights: Weights, info: EngineInfo, **kwargs: Any) -> LearnedPolicy:
@@ -116,4 +127,5 @@ class LearnedPolicy:
 
     def act_frame(self, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
         """(K, N) speeds and (K, N, 3) ENU directions answering ``frame``."""
-        return to_command(self.actions(frame), self.v_min, self.v_max)
+        speed, direction = to_command(self.actions(frame), self.v_min, self.v_max)
+        return np.clip(speed, *self.engine_speed), direction

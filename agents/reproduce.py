@@ -132,22 +132,88 @@ def execute(run: Run, results: Path = RESULTS_DIR, log: Path | None = None) -> d
     return report
 
 
+def reference_command(scenario: str, agents: int) -> list[str]:
+    """The ``acs-demo`` command that evaluates the greedy scripted policy like a run."""
+    return ["acs-demo", "--policy", "greedy", "--scenario", scenario, "--agents", str(agents),
+            "--episodes", str(EVAL_EPISODES), "--worlds", str(EVAL_WORLDS), "--seed", "12345",
+            "--no-record", "--out", str(RUNS_DIR / f"{scenario}{agents}-greedy")]
+
+
+def execute_reference(scenario: str, agents: int, results: Path = RESULTS_DIR
+                      ) -> dict[str, Any]:
+    """Evaluate the greedy scripted policy on a task and record it as ``<task>-greedy``."""
+    command = reference_command(scenario, agents)
+    out = RUNS_DIR / f"{scenario}{agents}-greedy"
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "reproduce.log").open("a") as sink:
+        done = subprocess.run(_tool(command), stdout=sink, stderr=sink)
+    if done.returncode != 0:
+        raise RuntimeError(f"greedy reference on {scenario}{agents} failed "
+                           f"(exit {done.returncode}); see {out / 'reproduce.log'}")
+    report = json.loads((out / "demo-eval.json").read_text())
+    report.pop("per_episode", None)
+    record = results / f"{scenario}{agents}-greedy"
+    record.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(record / "run.json", {
+        "scenario": scenario, "agents": agents, "algo": "greedy", "seed": 0,
+        "eval_command": shlex.join(command)})
+    write_json_atomic(record / "eval.json", report)
+    return report
+
+
+def transfer_command(source: str, engine: str) -> list[str]:
+    """The ``acs-eval`` command that flies run ``source``'s checkpoint on ``engine``."""
+    return ["acs-eval", str(RUNS_DIR / source / "policy.pt"), "--engine", engine,
+            "--clamp-speed", "--episodes", str(EVAL_EPISODES), "--worlds", "8",
+            "--json", str(RUNS_DIR / f"{source}-on-{engine}" / "eval.json"),
+            "--label", f"{source} on {engine}"]
+
+
+def execute_transfer(source: str, engine: str = "jsbsim", results: Path = RESULTS_DIR
+                     ) -> dict[str, Any]:
+    """Evaluate run ``source``'s checkpoint on another engine; record ``<source>-on-<engine>``
+    (its ``run.json`` names the engine and the source, for the transfer table)."""
+    name = f"{source}-on-{engine}"
+    command = transfer_command(source, engine)
+    out = RUNS_DIR / name
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    with (out / "reproduce.log").open("a") as sink:
+        done = subprocess.run(_tool(command), stdout=sink, stderr=sink)
+    if done.returncode != 0:
+        raise RuntimeError(f"{name} failed (exit {done.returncode}); see {out / 'reproduce.log'}")
+    report = json.loads((out / "eval.json").read_text())
+    report.pop("per_episode", None)
+    source_run = json.loads((results / source / "run.json").read_text())
+    record = results / name
+    record.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(record / "run.json", {
+        **{k: source_run[k] for k in ("scenario", "agents", "algo", "seed")},
+        "engine": engine, "source": source, "eval_wall_s": round(time.monotonic() - started, 1),
+        "eval_command": shlex.join(command)})
+    write_json_atomic(record / "eval.json", report)
+    return report
+
+
 def ship_best(runs: list[Run], results: Path = RESULTS_DIR,
               policies: Path = POLICIES_DIR) -> dict[str, str]:
-    """Copy the best evaluated checkpoint of every group to ``policies/<group>/``.
+    """Copy the best evaluated checkpoint of every group to ``policies/<group>/``, and name
+    the best group of each scenario and agent count in ``policies/best.json`` (what
+    ``acs-demo`` flies), so no checkpoint is stored twice.
 
     Best: most arrivals per episode, then fewest steps. Returns group -> shipped run name.
     Groups whose checkpoints are not on this machine keep what ``policies/`` holds.
     """
-    shipped: dict[str, str] = {}
+    def score(run: Run) -> tuple[float, float]:
+        report = json.loads((results / run.name / "eval.json").read_text())
+        return report["arrivals_per_episode"], -report["steps_per_episode"]
+
     groups: dict[str, list[Run]] = {}
     for run in runs:
         if is_done(run, results) and (RUNS_DIR / run.name / "policy.pt").exists():
             groups.setdefault(run.group, []).append(run)
+    shipped: dict[str, str] = {}
     for group, members in groups.items():
-        def score(run: Run) -> tuple[float, float]:
-            report = json.loads((results / run.name / "eval.json").read_text())
-            return report["arrivals_per_episode"], -report["steps_per_episode"]
         best = max(members, key=score)
         source = RUNS_DIR / best.name / "policy.pt"
         target = policies / group / "policy.pt"
@@ -156,4 +222,11 @@ def ship_best(runs: list[Run], results: Path = RESULTS_DIR,
         write_bytes_atomic(sidecar_path(target), sidecar_path(source).read_bytes())
         write_json_atomic(target.parent / "origin.json", {"run": best.name})
         shipped[group] = best.name
+    index_path = policies / "best.json"
+    index = json.loads(index_path.read_text()) if index_path.exists() else {}
+    for run in sorted((next(r for r in runs if r.name == name) for name in shipped.values()),
+                      key=score):   # ascending, so the best of each task is written last
+        index[f"{run.scenario}{run.agents}"] = run.group
+    if shipped:
+        write_json_atomic(index_path, dict(sorted(index.items())))
     return shipped

@@ -12,6 +12,7 @@ defaults takes about 80 minutes on a 2-core machine (two runs at a time).
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from datetime import date
@@ -19,7 +20,17 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from agents.reproduce import RESULTS_DIR, Run, default_runs, execute, is_done, ship_best
+from agents.reproduce import (
+    POLICIES_DIR,
+    RESULTS_DIR,
+    Run,
+    default_runs,
+    execute,
+    execute_reference,
+    execute_transfer,
+    is_done,
+    ship_best,
+)
 from agents.results_doc import render
 
 INTRO = """\
@@ -57,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train nothing: rewrite docs/results.md from results/")
     p.add_argument("--jobs", type=int, default=2,
                    help="runs side by side (each trainer keeps one core busy)")
+    p.add_argument("--no-transfer", dest="transfer", action="store_false",
+                   help="skip flying the best wargame-3 policy on the jsbsim engine "
+                   "(1000 episodes, about 20 minutes)")
     p.add_argument("--results", type=Path, default=RESULTS_DIR)
     p.add_argument("--docs", type=Path, default=Path("docs"))
     return p
@@ -79,6 +93,27 @@ def run_all(todo: list[Run], results: Path, jobs: int) -> None:
                        f"{report['detections_per_episode']:.2f} detected per episode")
 
 
+TRANSFER_TASK = "wargame3"
+"""The task whose best policy is flown on the jsbsim engine (issue 6, part 5)."""
+
+
+def best_group(task: str) -> str | None:
+    """The group ``policies/best.json`` names for ``task``, if any."""
+    try:
+        return json.loads((POLICIES_DIR / "best.json").read_text())[task]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def run_references(runs: list[Run], results: Path) -> None:
+    """Evaluate the greedy scripted policy on every task of ``runs`` not yet recorded."""
+    for scenario, agents in sorted({(r.scenario, r.agents) for r in runs}):
+        if not (results / f"{scenario}{agents}-greedy" / "eval.json").exists():
+            report = execute_reference(scenario, agents, results)
+            print(f"{scenario}{agents}-greedy: {report['steps_per_episode']:.1f} steps, "
+                  f"{report['arrivals_per_episode']:.2f} arrivals")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-results``."""
     args = build_parser().parse_args(argv)
@@ -99,14 +134,25 @@ def main(argv: list[str] | None = None) -> int:
         todo = [r for r in runs if not is_done(r, args.results)]
         try:
             run_all(todo, args.results, args.jobs)
+            run_references(runs, args.results)
         except KeyboardInterrupt:
             print("acs-results: interrupted; finished runs are kept", file=sys.stderr)
             return 130
         except RuntimeError as exc:
             print(f"acs-results: error: {exc}", file=sys.stderr)
             return 1
-        for group, name in ship_best(default_runs(), args.results).items():
+        shipped = ship_best(default_runs(), args.results)
+        for group, name in shipped.items():
             print(f"shipped {name} as policies/{group}/policy.pt")
+        source = shipped.get(best_group(TRANSFER_TASK))
+        if args.transfer and source and not (args.results / f"{source}-on-jsbsim").exists():
+            try:
+                report = execute_transfer(source, "jsbsim", args.results)
+            except RuntimeError as exc:
+                print(f"acs-results: error: {exc}", file=sys.stderr)
+                return 1
+            print(f"{source} on jsbsim: {report['steps_per_episode']:.1f} steps, "
+                  f"{report['arrivals_per_episode']:.2f} arrivals")
     doc = render(args.results, args.docs, INTRO + f"\nPage written {date.today()}.\n")
     print(f"wrote {doc}")
     return 0

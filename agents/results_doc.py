@@ -110,7 +110,9 @@ def table_section(scenario: str, agents: int, records: list[RunRecord]) -> str:
                          f"| — | — | — |")
     for algo in ("maddpg", "mardpg", "greedy"):
         for record in sorted(by_algo.get(algo, []), key=lambda r: r.run["seed"]):
-            lines.append(_row(f"ours, {ALGO_NAMES[algo]}, seed {record.run['seed']}", record))
+            label = (f"ours, {ALGO_NAMES[algo]}, seed {record.run['seed']}" if algo != "greedy"
+                     else "greedy scripted policy (reference, no learning)")
+            lines.append(_row(label, record))
         if len(by_algo.get(algo, [])) > 1:
             cells = [f"{m:.1f} ± {h:.1f}" for m, h in
                      (_seed_mean(by_algo[algo], k) for k in METRICS)]
@@ -142,6 +144,23 @@ def goal_lines(records: list[RunRecord]) -> list[str]:
             f"{b['detections_per_episode']:.2f} UAVs detected per episode, "
             f"in {_train_minutes(best)} min of training.")
     return lines
+
+
+def transfer_section(records: list[RunRecord]) -> list[str]:
+    """Policies trained on the built-in engine, evaluated on another engine, beside their
+    built-in score (records whose ``run.json`` names an ``engine`` and the ``source`` run)."""
+    by_name = {r.name: r for r in records}
+    moved = [r for r in records if r.run.get("engine", "acs") != "acs"]
+    if not moved:
+        return []
+    lines = [HEADER]
+    for record in moved:
+        source = by_name.get(record.run.get("source", ""))
+        if source is not None:
+            lines.append(_row(f"{source.name} on the built-in engine", source))
+        lines.append(_row(f"{record.run.get('source', '?')} on the {record.run['engine']} "
+                          "engine", record))
+    return ["## Transfer: trained on the built-in engine, flown by JSBSim", "\n".join(lines)]
 
 
 def plot_learning_curves(records: list[RunRecord], scenario: str, agents: int) -> bytes:
@@ -179,10 +198,11 @@ def plot_learning_curves(records: list[RunRecord], scenario: str, agents: int) -
 def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     """Write ``docs/results.md`` and ``docs/figures/learning-*.png``; returns the doc path."""
     records = load_records(results)
+    builtin = [r for r in records if r.run.get("engine", "acs") == "acs"]
     groups: dict[tuple[str, int], list[RunRecord]] = defaultdict(list)
-    for record in records:
+    for record in builtin:
         groups[(record.run["scenario"], int(record.run["agents"]))].append(record)
-    parts = [intro.strip(), "## Goals", *goal_lines(records)]
+    parts = [intro.strip(), "## Goals", *goal_lines(builtin)]
     for (scenario, agents), members in sorted(groups.items()):
         learned = [r for r in members if r.progress]
         parts += [f"## {scenario}, {agents} UAVs", table_section(scenario, agents, members)]
@@ -191,6 +211,7 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
             write_bytes_atomic(figure, plot_learning_curves(learned, scenario, agents))
             parts.append(f"![learning curves, {scenario} with {agents} UAVs]"
                          f"(figures/{figure.name})")
+    parts += transfer_section(records)
     parts.append("## Exact commands")
     for record in records:
         parts.append(f"- `{record.name}`: `{record.run['train_command']}` then "

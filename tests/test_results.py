@@ -72,3 +72,25 @@ def test_goal_not_reached_is_said(tmp_path: Path) -> None:
 def test_bad_flags_are_refused(argv: list[str], capsys: pytest.CaptureFixture) -> None:
     assert results_main(argv) == 2
     assert "acs-results: error" in capsys.readouterr().err
+
+
+def test_reference_and_transfer_rows(tmp_path: Path) -> None:
+    results = tmp_path / "results"
+    record(results, "wargame3-maddpg-s0", "maddpg", 0, 700.0, 2.0)
+    record(results, "wargame3-greedy", "greedy", 0, 200.0, 3.0)
+    record(results, "wargame3-maddpg-s0-on-jsbsim", "maddpg", 0, 800.0, 1.5)
+    for name, extra in (("wargame3-greedy", {}),
+                        ("wargame3-maddpg-s0-on-jsbsim",
+                         {"engine": "jsbsim", "source": "wargame3-maddpg-s0"})):
+        run_path = results / name / "run.json"
+        run = {k: v for k, v in json.loads(run_path.read_text()).items()
+               if k != "train_command"}
+        run_path.write_text(json.dumps({**run, **extra}))
+        (results / name / "progress.jsonl").unlink()
+    page = render(results, tmp_path, "# R").read_text()
+    assert "| greedy scripted policy (reference, no learning) | 1000 | 200.0 ± 0.5 |" in page
+    transfer = page.split("## Transfer")[1]
+    assert "| wargame3-maddpg-s0 on the built-in engine | 1000 | 700.0 ± 0.5 |" in transfer
+    assert "| wargame3-maddpg-s0 on the jsbsim engine | 1000 | 800.0 ± 0.5 |" in transfer
+    # the transfer evaluation is not a wargame row of its own
+    assert page.split("## wargame, 3 UAVs")[1].split("## Transfer")[0].count("seed 0 |") == 1
