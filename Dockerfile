@@ -10,5 +10,6 @@ COPY acs_bridge acs_bridge
 COPY sim_server sim_server
 COPY agents agents
 COPY bench bench
+COPY policies policies
 RUN pip install . && (python -m rerun analytics disable || true)
 CMD ["acs-server", "--help"]

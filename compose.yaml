@@ -27,7 +27,7 @@ x-health: &health
   start_period: 10s
 
 services:
-  # -- main: fly the shipped (scripted) policy, evaluate it and record it ------------------
+  # -- main: fly the shipped trained policy, evaluate it and record it --------------------
   server:
     <<: *acs-service
     profiles: [main]
@@ -61,7 +61,7 @@ services:
   agent:
     <<: *acs-service
     profiles: [main]
-    command: ["acs-agent", "--sim", "demo"]
+    command: ["acs-agent", "--shipped", "--sim", "demo"]
     depends_on:
       server:
         condition: service_healthy

@@ -40,6 +40,7 @@ from acs_bridge.session import (
 from agents.checkpoint import CheckpointError
 from agents.policy import LearnedPolicy
 from agents.scripted import GreedyPolicy
+from agents.shipped import shipped_policy
 from agents.weights_link import WeightsFeed
 
 log = logging.getLogger("acs.agent")
@@ -81,6 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_server_endpoint_argument(p)
     p.add_argument("--agent", default="agent", help="this agent's name (in errors and keys)")
     p.add_argument("--policy", choices=sorted(POLICIES), default="greedy")
+    p.add_argument("--shipped", action="store_true",
+                   help="fly the trained policy shipped for the server's scenario and agent "
+                   "count (policies/best.json) instead of a CHECKPOINT")
     p.add_argument("--train", action="store_true",
                    help="act for a trainer: its weights and its exploration noise")
     p.add_argument("--clamp-speed", action="store_true",
@@ -181,6 +185,11 @@ def make_policy(args: argparse.Namespace, client: Client,
     """The policy the flags ask for; raises ``CheckpointError``/``ValueError`` if unusable."""
     info = client.info.engine
     rng = np.random.default_rng(args.seed)
+    if args.shipped:
+        args.checkpoint = shipped_policy(info.scenario, info.n_agents)
+        if args.checkpoint is None:
+            raise ValueError(f"no trained policy is shipped for {info.scenario} with "
+                             f"{info.n_agents} UAVs (policies/best.json); give a CHECKPOINT")
     if args.checkpoint is not None:
         policy = LearnedPolicy.from_checkpoint(args.checkpoint, info,
                                                clamp_speed=args.clamp_speed,
@@ -203,7 +212,10 @@ def make_policy(args: argparse.Namespace, client: Client,
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-agent``."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.shipped and (args.checkpoint is not None or args.train):
+        parser.error("--shipped flies the shipped policy: give no CHECKPOINT and no --train")
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     torch.set_num_threads(1)
     stop = stop_on_signals()

@@ -14,7 +14,6 @@ the evaluator to report ``--episodes`` episodes, prints its table, and stops eve
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -22,14 +21,10 @@ from pathlib import Path
 from acs_bridge.session import free_loopback_endpoint
 from agents.evaluator import READY_LINE
 from agents.procs import module, stop_all, wait_for_line
+from agents.shipped import shipped_policy
 from agents.viz.cli import READY_LINE as VIZ_READY_LINE
 
 SIM = "demo"
-POLICY_DIRS = (Path(__file__).resolve().parent.parent / "policies", Path("policies"))
-"""Where shipped policies (``policies/best.json`` and its groups) are looked for: beside the
-package (a checkout), then in the working directory (an installed package, the image)."""
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-demo``."""
     p = argparse.ArgumentParser(prog="acs-demo", description=__doc__.splitlines()[0],
@@ -47,20 +42,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def shipped_policy(scenario: str, agents: int) -> Path:
-    """The trained policy shipped for ``scenario`` with ``agents`` UAVs: the group that
-    ``policies/best.json`` names for it, in the first folder of :data:`POLICY_DIRS` that has
-    one (a path that does not exist when none is shipped)."""
-    task = f"{scenario}{agents}"
-    for folder in POLICY_DIRS:
-        try:
-            group = json.loads((folder / "best.json").read_text())[task]
-        except (OSError, ValueError, KeyError):
-            continue
-        return folder / group / "policy.pt"
-    return POLICY_DIRS[0] / task / "policy.pt"
-
-
 def agent_arguments(policy: str | None, scenario: str, agents: int) -> list[str]:
     """``acs-agent``'s positional arguments: a checkpoint, or none for the greedy policy."""
     if policy == "greedy":
@@ -68,10 +49,10 @@ def agent_arguments(policy: str | None, scenario: str, agents: int) -> list[str]
     if policy is not None:
         return [policy]
     shipped = shipped_policy(scenario, agents)
-    if shipped.exists():
+    if shipped is not None:
         return [str(shipped)]
     print(f"acs-demo: no trained policy shipped for {scenario} with {agents} UAVs "
-          f"({shipped}); flying the greedy scripted policy", file=sys.stderr)
+          "(policies/best.json); flying the greedy scripted policy", file=sys.stderr)
     return []
 
 

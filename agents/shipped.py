@@ -1,0 +1,29 @@
+"""The trained policies shipped with the project: ``policies/best.json`` and its groups.
+
+``policies/<scenario><N>-<algo>/policy.pt`` is the best checkpoint of each algorithm
+(``acs-results`` copies it there, with ``origin.json`` naming its run); ``best.json`` names,
+for each task (``wargame3``...), the group that flies it best.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+POLICY_DIRS = (Path(__file__).resolve().parent.parent / "policies", Path("policies"))
+"""Where shipped policies are looked for: beside the package (a checkout), then in the
+working directory (an installed package, the container image)."""
+
+
+def shipped_policy(scenario: str, agents: int) -> Path | None:
+    """The best shipped checkpoint for ``scenario`` with ``agents`` UAVs, or ``None``."""
+    task = f"{scenario}{agents}"
+    for folder in POLICY_DIRS:
+        try:
+            group = json.loads((folder / "best.json").read_text())[task]
+        except (OSError, ValueError, KeyError):
+            continue
+        path = folder / group / "policy.pt"
+        if path.exists():
+            return path
+    return None
