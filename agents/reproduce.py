@@ -33,6 +33,8 @@ POLICIES_DIR = Path("policies")
 TRAIN_SETTINGS = ("--worlds", "32", "--set", "batch_size=256", "--set", "update_every=2")
 """What every reproduction run adds to ``acs-train`` (docs/training.md, First experiments:
 a smaller batch and an update every second tick see ten times more experience per minute)."""
+MAX_MINUTES = 30.0
+"""The issue's wall-clock limit per run (a resumed run counts with the one it continues)."""
 EVAL_EPISODES = 1000
 """Episodes of each evaluation (the issue's 1000)."""
 EVAL_WORLDS = 32
@@ -53,11 +55,14 @@ class Run:
     """Seed of the trainer (networks, exploration) and the server's layouts."""
     minutes: float
     """Wall-clock training budget."""
+    continues: str = ""
+    """Name of the run whose final checkpoint this one resumes ("": a fresh start)."""
 
     @property
     def name(self) -> str:
-        """Folder name, e.g. ``wargame3-mardpg-s0``."""
-        return f"{self.scenario}{self.agents}-{self.algo}-s{self.seed}"
+        """Folder name, e.g. ``wargame3-mardpg-s0`` (``...-s0-continued`` for a resumption)."""
+        base = f"{self.scenario}{self.agents}-{self.algo}-s{self.seed}"
+        return f"{base}-continued" if self.continues else base
 
     @property
     def group(self) -> str:
@@ -69,6 +74,8 @@ class Run:
         return ["acs-train", "--algo", self.algo, "--scenario", self.scenario,
                 "--agents", str(self.agents), "--minutes", f"{self.minutes:g}",
                 "--seed", str(self.seed), *TRAIN_SETTINGS,
+                *(["--resume", str(RUNS_DIR / self.continues / "policy.pt")]
+                  if self.continues else []),
                 "--out", str(RUNS_DIR / self.name), "--no-bar"]
 
     def eval_command(self) -> list[str]:
@@ -84,6 +91,9 @@ def default_runs(minutes: float = 15.0, spread_minutes: float = 5.0) -> list[Run
             for seed in (0, 1, 2) for algo in ("mardpg", "maddpg")]
     runs += [Run("wargame", 4, algo, 0, minutes) for algo in ("mardpg", "maddpg")]
     runs += [Run("spread", 3, algo, 0, spread_minutes) for algo in ("mardpg", "maddpg")]
+    if minutes < MAX_MINUTES:   # fast-MARDPG's updates cost more: give one seed the full 30
+        runs.append(Run("wargame", 3, "mardpg", 0, MAX_MINUTES - minutes,
+                        continues="wargame3-mardpg-s0"))
     return runs
 
 
@@ -121,9 +131,12 @@ def execute(run: Run, results: Path = RESULTS_DIR, log: Path | None = None) -> d
     record = results / run.name
     record.mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(record / "progress.jsonl", (out / "progress.jsonl").read_bytes())
+    before_s = (json.loads((results / run.continues / "run.json").read_text())["train_wall_s"]
+                if run.continues else 0.0)
     write_json_atomic(record / "run.json", {
         "scenario": run.scenario, "agents": run.agents, "algo": run.algo, "seed": run.seed,
-        "minutes": run.minutes, "train_wall_s": round(train_wall_s, 1),
+        "minutes": run.minutes, "continues": run.continues, "offset_s": before_s,
+        "train_wall_s": round(before_s + train_wall_s, 1),
         "train_command": shlex.join(run.train_command()),
         "eval_command": shlex.join(run.eval_command()),
         "hparams": json.loads((out / "hparams.json").read_text()),

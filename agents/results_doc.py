@@ -64,8 +64,14 @@ def load_records(results: Path) -> list[RunRecord]:
     return records
 
 
+def _fmt(key: str, mean: float, half: float) -> str:
+    """``mean ± half``: steps to 0.1, per-episode counts to 0.01."""
+    digits = 1 if key.startswith("steps") else 2
+    return f"{mean:.{digits}f} ± {half:.{digits}f}"
+
+
 def _cell(report: dict[str, Any], key: str) -> str:
-    return f"{report[key]:.1f} ± {report[key + '_ci95']:.1f}"
+    return _fmt(key, report[key], report[key + "_ci95"])
 
 
 def _train_minutes(record: RunRecord) -> str:
@@ -101,21 +107,24 @@ def table_section(scenario: str, agents: int, records: list[RunRecord]) -> str:
     """Markdown for one (scenario, agents): the paper's rows, ours per seed, the seed means."""
     lines = [HEADER]
     by_algo: dict[str, list[RunRecord]] = defaultdict(list)
+    continued: dict[str, list[RunRecord]] = defaultdict(list)
     for record in records:
-        by_algo[record.run["algo"]].append(record)
+        (continued if record.run.get("continues") else by_algo)[record.run["algo"]].append(record)
     for algo in ("maddpg", "mardpg"):
         if (scenario, agents, algo) in PAPER_TABLE_1:
             steps, arrivals = PAPER_TABLE_1[(scenario, agents, algo)]
             lines.append(f"| paper, {ALGO_NAMES[algo]} | — | {steps:.0f} | {arrivals:.2f} | — "
                          f"| — | — | — |")
     for algo in ("maddpg", "mardpg", "greedy"):
-        for record in sorted(by_algo.get(algo, []), key=lambda r: r.run["seed"]):
+        for record in sorted(by_algo.get(algo, []) + continued.get(algo, []),
+                             key=lambda r: (r.run["seed"], bool(r.run.get("continues")))):
             label = (f"ours, {ALGO_NAMES[algo]}, seed {record.run['seed']}" if algo != "greedy"
                      else "greedy scripted policy (reference, no learning)")
+            if record.run.get("continues"):
+                label += f" (continues {record.run['continues']})"
             lines.append(_row(label, record))
         if len(by_algo.get(algo, [])) > 1:
-            cells = [f"{m:.1f} ± {h:.1f}" for m, h in
-                     (_seed_mean(by_algo[algo], k) for k in METRICS)]
+            cells = [_fmt(k, *_seed_mean(by_algo[algo], k)) for k in METRICS]
             success = _seed_mean(by_algo[algo], "success_rate")[0]
             lines.append(f"| **ours, {ALGO_NAMES[algo]}, mean of {len(by_algo[algo])} seeds** "
                          f"| — | {' | '.join(cells)} | {success:.1%} | — |")
@@ -163,6 +172,10 @@ def transfer_section(records: list[RunRecord]) -> list[str]:
     return ["## Transfer: trained on the built-in engine, flown by JSBSim", "\n".join(lines)]
 
 
+MIN_EPISODES = 30
+"""Training episodes a trainer must have finished before its curve is drawn."""
+
+
 def plot_learning_curves(records: list[RunRecord], scenario: str, agents: int) -> bytes:
     """PNG of the trainers' rolling arrivals and returns against training minutes."""
     import matplotlib
@@ -173,12 +186,16 @@ def plot_learning_curves(records: list[RunRecord], scenario: str, agents: int) -
     colours = {"maddpg": "tab:blue", "mardpg": "tab:red"}
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for record in records:
-        points = [p for p in record.progress if p.get("arrivals") is not None]
+        points = [p for p in record.progress   # the first few episodes are the short ones
+                  if p.get("arrivals") is not None and p.get("episodes", 0) >= MIN_EPISODES]
         if not points:
             continue
-        minutes = [p["elapsed_s"] / 60 for p in points]
+        offset = record.run.get("offset_s", 0.0)
+        minutes = [(offset + p["elapsed_s"]) / 60 for p in points]
         style = {"color": colours.get(record.run["algo"], "gray"), "alpha": 0.8,
-                 "label": f"{ALGO_NAMES[record.run['algo']]} seed {record.run['seed']}"}
+                 "label": f"{ALGO_NAMES[record.run['algo']]} seed {record.run['seed']}"
+                 + (" (continued)" if record.run.get("continues") else ""),
+                 "linestyle": "--" if record.run.get("continues") else "-"}
         top.plot(minutes, [p["arrivals"] for p in points], **style)
         bottom.plot(minutes, [p["mean_reward"] for p in points], **style)
     top.set_ylabel("arrivals per episode\n(last 100 training episodes)")
@@ -202,7 +219,7 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     groups: dict[tuple[str, int], list[RunRecord]] = defaultdict(list)
     for record in builtin:
         groups[(record.run["scenario"], int(record.run["agents"]))].append(record)
-    parts = [intro.strip(), "## Goals", *goal_lines(builtin)]
+    parts = [intro.strip(), "## Goals", "\n".join(goal_lines(builtin))]
     for (scenario, agents), members in sorted(groups.items()):
         learned = [r for r in members if r.progress]
         parts += [f"## {scenario}, {agents} UAVs", table_section(scenario, agents, members)]

@@ -15,12 +15,18 @@ def test_matrix_covers_the_issue_and_its_commands_parse() -> None:
     runs = default_runs(minutes=12, spread_minutes=4)
     names = {r.name for r in runs}
     assert {f"wargame3-{a}-s{s}" for a in ("maddpg", "mardpg") for s in (0, 1, 2)} <= names
-    assert {"wargame4-maddpg-s0", "wargame4-mardpg-s0", "spread3-mardpg-s0"} <= names
+    assert {"wargame4-maddpg-s0", "wargame4-mardpg-s0", "spread3-mardpg-s0",
+            "wargame3-mardpg-s0-continued"} <= names
     assert len(names) == len(runs)
     for run in runs:
         train = train_cli.build_parser().parse_args(run.train_command()[1:])
         assert (train.algo, train.agents, train.seed) == (run.algo, run.agents, run.seed)
-        assert train.minutes == (4 if run.scenario == "spread" else 12)
+        if run.continues:   # resumes a finished run for the rest of the 30 minutes
+            assert train.minutes == 30 - 12 and str(train.resume).endswith(
+                f"{run.continues}/policy.pt")
+        else:
+            assert train.minutes == (4 if run.scenario == "spread" else 12)
+            assert train.resume is None
         evaluated = eval_cli.build_parser().parse_args(run.eval_command()[1:])
         assert evaluated.episodes == 1000
 
@@ -38,7 +44,8 @@ def record(results: Path, name: str, algo: str, seed: int, steps: float,
         report[key], report[f"{key}_ci95"] = value, 0.5
     (folder / "run.json").write_text(json.dumps(run))
     (folder / "eval.json").write_text(json.dumps(report))
-    lines = [{"elapsed_s": 60.0 * i, "arrivals": 0.5 * i, "mean_reward": -100.0 * (5 - i)}
+    lines = [{"elapsed_s": 60.0 * i, "episodes": 40 * (i + 1), "arrivals": 0.5 * i,
+              "mean_reward": -100.0 * (5 - i)}
              for i in range(5)]
     (folder / "progress.jsonl").write_text("".join(json.dumps(p) + "\n" for p in lines))
 
@@ -52,9 +59,9 @@ def test_page_puts_ours_beside_the_paper_and_judges_the_goal(tmp_path: Path) -> 
         "wargame3-maddpg-s0", "wargame3-mardpg-s0", "wargame3-mardpg-s1"]
     page = render(results, docs, "# Results").read_text()
     assert "| paper, fast-MARDPG | — | 429 | 2.23 |" in page
-    assert "| ours, fast-MARDPG, seed 0 | 1000 | 420.0 ± 0.5 | 2.5 ± 0.5 |" in page
+    assert "| ours, fast-MARDPG, seed 0 | 1000 | 420.0 ± 0.5 | 2.50 ± 0.50 |" in page
     # two seeds: mean 510 steps, interval 1.96 * sd / sqrt(2) = 1.96 * 127.3 / 1.414 = 176.4
-    assert "mean of 2 seeds** | — | 510.0 ± 176.4 | 2.0 ± 1.0 |" in page
+    assert "mean of 2 seeds** | — | 510.0 ± 176.4 | 2.00 ± 0.98 |" in page
     assert "at least 2.23 arrivals: **reached** — best seed (wargame3-mardpg-s0)" in page
     assert "wargame, 4 UAVs: no fast-MARDPG run recorded yet." in page
     png = (docs / "figures" / "learning-wargame3.png").read_bytes()
