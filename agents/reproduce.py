@@ -107,42 +107,53 @@ def _tool(command: list[str]) -> list[str]:
     return [str(Path(sys.executable).with_name(command[0])), *command[1:]]
 
 
-def execute(run: Run, results: Path = RESULTS_DIR, log: Path | None = None) -> dict[str, Any]:
-    """Train and evaluate ``run``, record it under ``results/<name>/``; returns the record.
+def _run_logged(command: list[str], log: Path, what: str) -> float:
+    """Run a console script with its output appended to ``log``; returns its wall-clock, s.
 
-    Raises ``RuntimeError`` if training or evaluation fails (its log says why).
+    Raises ``RuntimeError`` naming ``what`` and the log if it fails.
+    """
+    log.parent.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    with log.open("a") as sink:
+        done = subprocess.run(_tool(command), stdout=sink, stderr=sink)
+    if done.returncode != 0:
+        raise RuntimeError(f"{what} failed (exit {done.returncode}); see {log}")
+    return time.monotonic() - started
+
+
+def _record(folder: Path, run: dict[str, Any], report_path: Path) -> dict[str, Any]:
+    """Write ``run.json`` and the evaluation (per-episode rows dropped) into ``folder``; the
+    evaluation goes last, since it marks the record as complete. Returns the evaluation."""
+    report = json.loads(report_path.read_text())
+    report.pop("per_episode", None)
+    write_json_atomic(folder / "run.json", run)
+    write_json_atomic(folder / "eval.json", report)
+    return report
+
+
+def execute(run: Run, results: Path = RESULTS_DIR) -> dict[str, Any]:
+    """Train and evaluate ``run``, record it under ``results/<name>/``; returns the
+    evaluation. Raises ``RuntimeError`` if training or evaluation fails (its log says why).
     """
     out = RUNS_DIR / run.name
-    out.mkdir(parents=True, exist_ok=True)
-    log = log or out / "reproduce.log"
-    with log.open("a") as sink:
-        started = time.monotonic()
-        trained = subprocess.run(_tool(run.train_command()), stdout=sink, stderr=sink)
-        train_wall_s = time.monotonic() - started
-        if trained.returncode != 0 or not (out / "policy.pt").exists():
-            raise RuntimeError(f"{run.name}: acs-train failed (exit {trained.returncode}); "
-                               f"see {log}")
-        evaluated = subprocess.run(_tool(run.eval_command()), stdout=sink, stderr=sink)
-        if evaluated.returncode != 0:
-            raise RuntimeError(f"{run.name}: acs-eval failed (exit {evaluated.returncode}); "
-                               f"see {log}")
-    report = json.loads((out / "eval.json").read_text())
-    report.pop("per_episode", None)
+    log = out / "reproduce.log"
+    train_wall_s = _run_logged(run.train_command(), log, f"{run.name}: acs-train")
+    if not (out / "policy.pt").exists():
+        raise RuntimeError(f"{run.name}: acs-train wrote no checkpoint; see {log}")
+    _run_logged(run.eval_command(), log, f"{run.name}: acs-eval")
     record = results / run.name
     record.mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(record / "progress.jsonl", (out / "progress.jsonl").read_bytes())
     before_s = (json.loads((results / run.continues / "run.json").read_text())["train_wall_s"]
                 if run.continues else 0.0)
-    write_json_atomic(record / "run.json", {
+    return _record(record, {
         "scenario": run.scenario, "agents": run.agents, "algo": run.algo, "seed": run.seed,
         "minutes": run.minutes, "continues": run.continues, "offset_s": before_s,
         "train_wall_s": round(before_s + train_wall_s, 1),
         "train_command": shlex.join(run.train_command()),
         "eval_command": shlex.join(run.eval_command()),
         "hparams": json.loads((out / "hparams.json").read_text()),
-    })
-    write_json_atomic(record / "eval.json", report)   # last: it marks the run as done
-    return report
+    }, out / "eval.json")
 
 
 def reference_command(scenario: str, agents: int) -> list[str]:
@@ -155,23 +166,14 @@ def reference_command(scenario: str, agents: int) -> list[str]:
 def execute_reference(scenario: str, agents: int, results: Path = RESULTS_DIR
                       ) -> dict[str, Any]:
     """Evaluate the greedy scripted policy on a task and record it as ``<task>-greedy``."""
+    name = f"{scenario}{agents}-greedy"
     command = reference_command(scenario, agents)
-    out = RUNS_DIR / f"{scenario}{agents}-greedy"
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / "reproduce.log").open("a") as sink:
-        done = subprocess.run(_tool(command), stdout=sink, stderr=sink)
-    if done.returncode != 0:
-        raise RuntimeError(f"greedy reference on {scenario}{agents} failed "
-                           f"(exit {done.returncode}); see {out / 'reproduce.log'}")
-    report = json.loads((out / "demo-eval.json").read_text())
-    report.pop("per_episode", None)
-    record = results / f"{scenario}{agents}-greedy"
+    _run_logged(command, RUNS_DIR / name / "reproduce.log", f"greedy reference {name}")
+    record = results / name
     record.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(record / "run.json", {
-        "scenario": scenario, "agents": agents, "algo": "greedy", "seed": 0,
-        "eval_command": shlex.join(command)})
-    write_json_atomic(record / "eval.json", report)
-    return report
+    return _record(record, {"scenario": scenario, "agents": agents, "algo": "greedy",
+                            "seed": 0, "eval_command": shlex.join(command)},
+                   RUNS_DIR / name / "demo-eval.json")
 
 
 def transfer_command(source: str, engine: str) -> list[str]:
@@ -188,24 +190,14 @@ def execute_transfer(source: str, engine: str = "jsbsim", results: Path = RESULT
     (its ``run.json`` names the engine and the source, for the transfer table)."""
     name = f"{source}-on-{engine}"
     command = transfer_command(source, engine)
-    out = RUNS_DIR / name
-    out.mkdir(parents=True, exist_ok=True)
-    started = time.monotonic()
-    with (out / "reproduce.log").open("a") as sink:
-        done = subprocess.run(_tool(command), stdout=sink, stderr=sink)
-    if done.returncode != 0:
-        raise RuntimeError(f"{name} failed (exit {done.returncode}); see {out / 'reproduce.log'}")
-    report = json.loads((out / "eval.json").read_text())
-    report.pop("per_episode", None)
+    wall_s = _run_logged(command, RUNS_DIR / name / "reproduce.log", name)
     source_run = json.loads((results / source / "run.json").read_text())
     record = results / name
     record.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(record / "run.json", {
+    return _record(record, {
         **{k: source_run[k] for k in ("scenario", "agents", "algo", "seed")},
-        "engine": engine, "source": source, "eval_wall_s": round(time.monotonic() - started, 1),
-        "eval_command": shlex.join(command)})
-    write_json_atomic(record / "eval.json", report)
-    return report
+        "engine": engine, "source": source, "eval_wall_s": round(wall_s, 1),
+        "eval_command": shlex.join(command)}, RUNS_DIR / name / "eval.json")
 
 
 def ship_best(runs: list[Run], results: Path = RESULTS_DIR,

@@ -101,3 +101,12 @@ def test_reference_and_transfer_rows(tmp_path: Path) -> None:
     assert "| wargame3-maddpg-s0 on the jsbsim engine | 1000 | 800.0 ± 0.5 |" in transfer
     # the transfer evaluation is not a wargame row of its own
     assert page.split("## wargame, 3 UAVs")[1].split("## Transfer")[0].count("seed 0 |") == 1
+
+
+def test_a_failing_step_names_its_log(tmp_path: Path) -> None:
+    from agents.reproduce import _run_logged
+
+    log = tmp_path / "run" / "reproduce.log"
+    with pytest.raises(RuntimeError, match=r"missing: acs-eval failed \(exit 2\); see .*log"):
+        _run_logged(["acs-eval", str(tmp_path / "no.pt")], log, "missing: acs-eval")
+    assert "acs-eval: error" in log.read_text()
