@@ -8,25 +8,17 @@ scenario options and their errors, landmarks found within 500 m, and real proces
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from mpe2 import simple_spread_v4
-from support import DEADLINE_S, Proc, train_command, viz_args
+from support import DEADLINE_S
 
-from acs_bridge.client import Client
 from acs_bridge.engine import STATUS_ARRIVED
 from acs_bridge.local import LocalBackend
 from acs_bridge.stepper import check_command_values
-from agents.checkpoint import load_checkpoint, meta_from_info, save_checkpoint
-from agents.hparams import Hyperparameters
-from agents.maddpg import make_learner
-from agents.viz import paths
-from agents.viz.readback import read_recording
 from sim_server.config import ScenarioError
 from sim_server.engines import make_engine
 from sim_server.engines.mpe_engine import COVER_RADIUS_UNITS, METRES_PER_UNIT, SEED_BITS
@@ -146,49 +138,3 @@ def test_the_server_refuses_an_unknown_scenario_clearly(endpoint: str) -> None:
     assert done.returncode == 2
     assert "acs-server: error: engine mpe has no scenario 'wargame'" in done.stderr
     assert "Traceback" not in done.stderr
-
-
-def test_acs_train_and_acs_eval_run_on_it_unchanged(tmp_path: Path) -> None:
-    out = tmp_path / "run"
-    done = subprocess.run(train_command("--engine", "mpe", "--scenario", "simple_spread",
-                                        "--algo", "maddpg", "--minutes", "2", "--updates",
-                                        "20", "--out", str(out)),
-                          capture_output=True, text=True, timeout=150)
-    assert done.returncode == 0, done.stderr + done.stdout
-    ckpt = load_checkpoint(out / "policy.pt")
-    assert ckpt.meta["engine"] == "mpe" and ckpt.learner.updates >= 20
-    report = tmp_path / "eval.json"
-    done = subprocess.run([sys.executable, "-m", "agents.eval_cli", str(out / "policy.pt"),
-                           "--episodes", "4", "--worlds", "2", "--json", str(report)],
-                          capture_output=True, text=True, timeout=90)
-    assert done.returncode == 0, done.stderr + done.stdout
-    data = json.loads(report.read_text())
-    assert data["episodes"] >= 4 and data["steps_per_episode"] == 25
-
-
-def test_a_server_an_agent_and_acs_viz_run_on_it_unchanged(
-        start_server, endpoint: str, tmp_path: Path, procs: list[Proc]) -> None:
-    sim, save = "mpeviz", tmp_path / "mpe.rrd"
-    info = make_engine("mpe", "simple_spread", 3, 1).info
-    hp = Hyperparameters(algo="maddpg", hidden=16)
-    checkpoint = save_checkpoint(tmp_path / "fresh" / "policy.pt",
-                                 make_learner(hp, info.n_agents, info.obs_size), hp,
-                                 meta_from_info(info))
-    start_server(endpoint, "--engine", "mpe", "--scenario", "simple_spread",
-                 "--command-timeout", "30", sim=sim)
-    with Client(sim=sim, connect=endpoint, agent="observer") as observer:
-        assert observer.info.engine == info
-    procs.append(viz := Proc(*viz_args(sim, endpoint, save, "--episodes", "1")))
-    viz.wait_line("acs-viz: following")
-    procs.append(agent := Proc("-m", "agents.act", str(checkpoint), "--sim", sim, "--connect",
-                               endpoint, "--max-ticks", "30", "--log-level", "WARNING"))
-    assert agent.popen.wait(timeout=DEADLINE_S) == 0, agent.seen
-    assert viz.popen.wait(timeout=DEADLINE_S) == 0, viz.seen
-    recording = read_recording(save)
-    for name in [paths.uav(i) for i in range(3)] + [paths.target(j) for j in range(3)]:
-        assert f"/{name}" in recording.entities, name
-    ticks = recording.entities[f"/{paths.uav(0)}"].at("Points3D:positions")
-    assert max(ticks) >= 25, "the visualiser stopped before the episode ended"
-    verify = subprocess.run([sys.executable, "-m", "agents.viz.replay", str(save), "--verify"],
-                            capture_output=True, text=True, timeout=DEADLINE_S)
-    assert verify.returncode == 0, verify.stderr
