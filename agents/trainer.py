@@ -21,7 +21,8 @@ sim sharing the replay buffer (each owning its sims' worlds, so transitions of d
 (sim, world) pairs never mix), and the same weights published on every ``acs/<sim>/weights``
 (each message names its sim), so agents need no change. The engines must agree on agents,
 observation layout and speed range. ``ticks`` counts frames of all sims; with ``--pace``
-each agent's ``pace_ticks`` is divided by the number of sims.
+each agent's ``pace_ticks`` is divided by the number of sims, and the exploration schedule
+runs on ``ticks`` over the number of sims (each agent's own acting steps).
 ``ACS_TRAIN_SET`` (environment; ``KEY=VALUE`` items separated by commas or spaces) adds
 ``--set`` overrides before the command line's, for launchers such as compose.yaml.
 
@@ -139,11 +140,18 @@ class Trainer:
         return max(1, round(self.opts.publish_every * hp.update_every / hp.updates_per_step
                             / len(self.feeds)))
 
+    @property
+    def acting_steps(self) -> int:
+        """Steps each sim's agent has acted, the clock of the exploration schedule: ticks of
+        all sims over their number, so that every agent explores on the same schedule however
+        many sims feed the trainer."""
+        return self.ticks // len(self.feeds)
+
     def publish(self) -> None:
         """Publish the actors as the next weights version."""
         self.version += 1
         arrays, config = actor_arrays(self.learner), weights_config(self.learner)
-        std, pace = self.hp.exploration_std(self.ticks), self.pace_ticks()
+        std, pace = self.hp.exploration_std(self.acting_steps), self.pace_ticks()
         for feed in self.feeds:
             feed.publisher.publish(weights_to_bytes(
                 feed.client.sim, self.version, self.learner.algo, arrays, std, config, pace))
@@ -205,7 +213,7 @@ class Trainer:
                    for f, snap in zip(self.feeds, snaps, strict=True)}
         emit(event, **{**snaps[0], **self.counters()}, sims=per_sim,
              updates=self.learner.updates, dropped_updates=self.dropped,
-             noise_std=round(self.hp.exploration_std(self.ticks), 4),
+             noise_std=round(self.hp.exploration_std(self.acting_steps), 4),
              buffer=len(self.replay), elapsed_s=round(time.monotonic() - self.start, 1),
              **loss)
 

@@ -16,6 +16,7 @@ from acs_bridge.client import Client
 from acs_bridge.router import READY_LINE as ROUTER_READY
 from acs_bridge.session import free_loopback_endpoint
 from agents.checkpoint import load_checkpoint
+from agents.hparams import Hyperparameters
 from agents.procs import module, stop_all, wait_for_line
 from agents.trainer import READY_LINE as TRAINER_READY
 
@@ -93,6 +94,10 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
     assert trainer.returncode == 0, output
     done = [json.loads(line) for line in output.splitlines() if line.startswith("{")][-1]
     assert done["event"] == "done" and done["updates"] > 0
+    # every agent explores on its own clock: the schedule runs on ticks over the sims
+    noise = Hyperparameters().exploration_std(done["ticks"] // len(SIMS))
+    assert done["noise_std"] == round(noise, 4) and noise > Hyperparameters().exploration_std(
+        done["ticks"])
     for sim in SIMS:
         assert done["sims"][sim]["transitions"] > 0, done["sims"]
     ckpt = load_checkpoint(tmp_path / "run" / "policy.pt")
