@@ -45,11 +45,15 @@ class GatewayTimeoutError(TimeoutError):
 
 
 class Client:
-    """A lockstep client of one simulation; commands every UAV unless told otherwise."""
+    """A lockstep client of one simulation; commands every UAV unless told otherwise.
+
+    ``commands=False`` opens a listen-only client (trainer, evaluator): it follows frames and
+    queries, and declares no command publisher.
+    """
 
     def __init__(self, sim: str = "default", connect: str | list[str] | None = None,
                  agent: str = "client", timeout_s: float = 10.0,
-                 session: zenoh.Session | None = None) -> None:
+                 session: zenoh.Session | None = None, commands: bool = True) -> None:
         self.sim = keys.check_id(sim)
         self.agent = keys.check_id(agent, "agent id")
         self.timeout_s = timeout_s
@@ -63,8 +67,10 @@ class Client:
             self.session.declare_subscriber(keys.error(sim),
                                             lambda s: self._errors.put(s.payload.to_bytes())),
         ]
-        self._commands = self.session.declare_publisher(
+        self._commands = (self.session.declare_publisher(
             keys.command(sim, agent), congestion_control=zenoh.CongestionControl.BLOCK)
+            if commands else None)
+        """Command publisher; ``None`` for a listen-only client (``commands=False``)."""
         self.info: RemoteInfo = info_from_message(self._query(keys.info(sim), None))
         self.latest: Frame | None = None
 
@@ -110,6 +116,9 @@ class Client:
         command = Command(agent=self.agent, tick=tick,
                           uavs=tuple(uavs or self.info.engine.agents),
                           velocity=np.asarray(velocity), direction=np.asarray(direction))
+        if self._commands is None:
+            raise RuntimeError(f"client {self.agent!r} was opened listen-only "
+                               "(commands=False): it cannot send commands")
         self._commands.put(command.to_bytes(self.sim))
 
     def step(self, velocity: np.ndarray, direction: np.ndarray,
@@ -175,7 +184,8 @@ class Client:
         """Undeclare subscribers and publisher; close the session if this client opened it."""
         for sub in self._subscribers:
             sub.undeclare()
-        self._commands.undeclare()
+        if self._commands is not None:
+            self._commands.undeclare()
         if self._own_session:
             self.session.close()
 

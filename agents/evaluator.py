@@ -76,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     stop = stop_on_signals()
     try:
-        client = Client(sim=args.sim, connect=args.connect, agent="evaluator")
+        client = Client(sim=args.sim, connect=args.connect, agent="evaluator",
+                        commands=False)
     except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
         print(f"acs-evaluator: error: {exc}", file=sys.stderr)
         return 2

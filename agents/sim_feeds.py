@@ -77,6 +77,7 @@ def open_clients(stack: contextlib.ExitStack, sims: list[str], connect: str | No
                  ) -> list[Client]:
     """One client per sim, all on the first one's Zenoh session (closed last by ``stack``)."""
     first = stack.enter_context(Client(sim=sims[0], connect=connect, agent="trainer",
-                                       timeout_s=30.0))
+                                       timeout_s=30.0, commands=False))
     return [first, *(stack.enter_context(Client(sim=sim, agent="trainer", timeout_s=30.0,
-                                                session=first.session)) for sim in sims[1:])]
+                                                session=first.session, commands=False))
+                     for sim in sims[1:])]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from acs_bridge.client import Client
 from acs_bridge.engine import EngineInfo
@@ -122,3 +123,12 @@ def test_whole_episode_seeking_targets_until_terminated(start_server, endpoint,
         assert frame.state.target["found"][0].all()
         ends = [e for e in frame.state.events if e["kind"] == "episode_end"]
         assert [(e["reason"], e["arrivals"]) for e in ends] == [("terminated", 2)]
+
+
+def test_a_listen_only_client_refuses_to_command(start_server, endpoint: str) -> None:
+    start_server(endpoint, sim="listen")
+    with Client(sim="listen", connect=endpoint, agent="watcher", commands=False) as client:
+        frame = client.reset(seed=1)
+        assert frame.tick == 0
+        with pytest.raises(RuntimeError, match="listen-only"):
+            client.send(np.full((1, 3), 20.0), np.tile([1.0, 0.0, 0.0], (1, 3, 1)))
