@@ -85,7 +85,7 @@ class Run:
                 "--json", str(RUNS_DIR / self.name / "eval.json"), "--label", self.name]
 
 
-def default_runs(minutes: float = 15.0, spread_minutes: float = 5.0) -> list[Run]:
+def default_runs(minutes: float = 12.0, spread_minutes: float = 5.0) -> list[Run]:
     """The issue's matrix: wargame with 3 UAVs (3 seeds each), with 4 (1 seed each), spread."""
     runs = [Run("wargame", 3, algo, seed, minutes)
             for seed in (0, 1, 2) for algo in ("mardpg", "maddpg")]

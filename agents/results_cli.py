@@ -6,7 +6,8 @@
 
 Runs already recorded in ``results/`` are skipped, so an interrupted reproduction continues
 where it stopped (delete ``results/<run>/`` to redo one). A full reproduction with the
-defaults takes about 80 minutes on a 2-core machine (two runs at a time).
+defaults takes about 1 h 45 min on a 2-core machine: two runs at a time, the greedy
+references, then the JSBSim transfer evaluation (about 20 minutes).
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-results``."""
     p = argparse.ArgumentParser(prog="acs-results", description=__doc__.splitlines()[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--minutes", type=float, default=15.0,
+    p.add_argument("--minutes", type=float, default=12.0,
                    help="training budget of each wargame run (the issue allows up to 30)")
     p.add_argument("--spread-minutes", type=float, default=5.0,
                    help="training budget of each spread run")
