@@ -55,6 +55,30 @@ its run).
 """
 
 
+READING = """\
+## Reading these numbers
+
+- **Where the recurrent actor does not help.** Our observation is Markov (every UAV sees its
+  own state, the other UAVs, the radars, the targets and which targets are found;
+  docs/scenarios.md), so an LSTM has nothing to remember that the input does not already
+  hold. Per update, fast-MARDPG and MADDPG learn alike early on; but a fast-MARDPG update
+  (LSTM forward and backward over 32 windows of 8 + 4 steps, for each of 3 actors) costs
+  about 2.7 times a MADDPG update on this CPU (docs/training.md, Second round), so within the
+  same wall-clock it gets a third to a fifth of the updates (see `updates` in
+  `results/<run>/progress.jsonl`), and MADDPG only takes off after 7k-15k updates. The
+  continued seed shows what the issue's full 30 minutes buy it.
+- **Steps.** An episode ends when every target is found; episodes where that never happens
+  count their 1000 steps, so the steps column mixes speed and failure.
+- **Detections.** No policy here keeps its UAVs out of the radars: about 2 of 3 (or 4) UAVs
+  are seen at some point of an episode, for the learned policies as for the greedy one,
+  which ignores radars. The detection penalty (1 per step, as much as 1 km of distance) is
+  too small against the progress term and the arrival bonus to make a detour pay.
+- **The paper's numbers** come with no interval, seed count or training time; its task may
+  be harder than ours (our greedy policy already beats its Table 1 on steps and arrivals).
+"""
+"""Fixed commentary after the tables (its figures are quoted from docs/training.md)."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-results``."""
     p = argparse.ArgumentParser(prog="acs-results", description=__doc__.splitlines()[0],
@@ -154,7 +178,8 @@ def main(argv: list[str] | None = None) -> int:
                 return 1
             print(f"{source} on jsbsim: {report['steps_per_episode']:.1f} steps, "
                   f"{report['arrivals_per_episode']:.2f} arrivals")
-    doc = render(args.results, args.docs, INTRO + f"\nPage written {date.today()}.\n")
+    doc = render(args.results, args.docs, INTRO + f"\nPage written {date.today()}.\n",
+                 READING)
     print(f"wrote {doc}")
     return 0
 

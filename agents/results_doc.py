@@ -213,7 +213,10 @@ def plot_learning_curves(records: list[RunRecord], scenario: str, agents: int) -
 
 
 def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
-    """Write ``docs/results.md`` and ``docs/figures/learning-*.png``; returns the doc path."""
+    """Write ``docs/results.md`` and ``docs/figures/learning-*.png``; returns the doc path.
+
+    ``intro`` opens the page; ``tail`` (commentary) follows the tables, before the commands.
+    """
     records = load_records(results)
     builtin = [r for r in records if r.run.get("engine", "acs") == "acs"]
     groups: dict[tuple[str, int], list[RunRecord]] = defaultdict(list)
@@ -229,13 +232,13 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
             parts.append(f"![learning curves, {scenario} with {agents} UAVs]"
                          f"(figures/{figure.name})")
     parts += transfer_section(records)
+    if tail:
+        parts.append(tail.strip())
     parts.append("## Exact commands")
     for record in records:
         parts.append(f"- `{record.name}`: `{record.run['train_command']}` then "
                      f"`{record.run['eval_command']}`" if "train_command" in record.run
                      else f"- `{record.name}`: `{record.run['eval_command']}`")
-    if tail:
-        parts.append(tail.strip())
     doc = docs / "results.md"
     write_bytes_atomic(doc, ("\n\n".join(parts) + "\n").encode())
     return doc
