@@ -35,6 +35,9 @@ TRAIN_SETTINGS = ("--worlds", "32", "--set", "batch_size=256", "--set", "update_
 a smaller batch and an update every second tick see ten times more experience per minute)."""
 MAX_MINUTES = 30.0
 """The issue's wall-clock limit per run (a resumed run counts with the one it continues)."""
+CONTINUED = (("wargame", 3, "mardpg"), ("wargame", 4, "mardpg"), ("wargame", 4, "maddpg"))
+"""Runs whose seed 0 is resumed to the 30 minutes: fast-MARDPG, whose updates cost more, and
+both algorithms on the harder 4-UAV task."""
 EVAL_EPISODES = 1000
 """Episodes of each evaluation (the issue's 1000)."""
 EVAL_WORLDS = 32
@@ -91,9 +94,10 @@ def default_runs(minutes: float = 12.0, spread_minutes: float = 5.0) -> list[Run
             for seed in (0, 1, 2) for algo in ("mardpg", "maddpg")]
     runs += [Run("wargame", 4, algo, 0, minutes) for algo in ("mardpg", "maddpg")]
     runs += [Run("spread", 3, algo, 0, spread_minutes) for algo in ("mardpg", "maddpg")]
-    if minutes < MAX_MINUTES:   # fast-MARDPG's updates cost more: give one seed the full 30
-        runs.append(Run("wargame", 3, "mardpg", 0, MAX_MINUTES - minutes,
-                        continues="wargame3-mardpg-s0"))
+    if minutes < MAX_MINUTES:   # what the issue's full 30 minutes buy: seed 0 continued
+        runs += [Run(scenario, agents, algo, 0, MAX_MINUTES - minutes,
+                     continues=f"{scenario}{agents}-{algo}-s0")
+                 for scenario, agents, algo in CONTINUED]
     return runs
 
 
