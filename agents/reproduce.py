@@ -35,9 +35,8 @@ TRAIN_SETTINGS = ("--worlds", "32", "--set", "batch_size=256", "--set", "update_
 a smaller batch and an update every second tick see ten times more experience per minute)."""
 MAX_MINUTES = 30.0
 """The issue's wall-clock limit per run (a resumed run counts with the one it continues)."""
-CONTINUED = (("wargame", 3, "mardpg"), ("wargame", 4, "mardpg"), ("wargame", 4, "maddpg"))
-"""Runs whose seed 0 is resumed to the 30 minutes: fast-MARDPG, whose updates cost more, and
-both algorithms on the harder 4-UAV task."""
+CONTINUED = (("wargame", 3, "mardpg"), ("wargame", 4, "mardpg"))
+"""Runs whose seed 0 is resumed to the 30 minutes: fast-MARDPG, whose updates cost more."""
 EVAL_EPISODES = 1000
 """Episodes of each evaluation (the issue's 1000)."""
 EVAL_WORLDS = 32

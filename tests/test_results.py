@@ -16,7 +16,7 @@ def test_matrix_covers_the_issue_and_its_commands_parse() -> None:
     names = {r.name for r in runs}
     assert {f"wargame3-{a}-s{s}" for a in ("maddpg", "mardpg") for s in (0, 1, 2)} <= names
     assert {"wargame4-maddpg-s0", "wargame4-mardpg-s0", "spread3-mardpg-s0",
-            "wargame3-mardpg-s0-continued", "wargame4-maddpg-s0-continued"} <= names
+            "wargame3-mardpg-s0-continued", "wargame4-mardpg-s0-continued"} <= names
     assert len(names) == len(runs)
     for run in runs:
         train = train_cli.build_parser().parse_args(run.train_command()[1:])
