@@ -135,23 +135,26 @@ def goal_lines(records: list[RunRecord]) -> list[str]:
     """One line per paper goal for fast-MARDPG: reached or not, by its best seed and mean."""
     lines = []
     for agents in (3, 4):
-        runs = [r for r in records if r.key == ("wargame", agents, "mardpg")]
         steps_goal, arrivals_goal = PAPER_TABLE_1[("wargame", agents, "mardpg")]
-        if not runs:
-            lines.append(f"- wargame, {agents} UAVs: no fast-MARDPG run recorded yet.")
-            continue
-        best = max(runs, key=lambda r: (r.report["arrivals_per_episode"],
-                                        -r.report["steps_per_episode"]))
-        b = best.report
-        reached = (b["steps_per_episode"] <= steps_goal
-                   and b["arrivals_per_episode"] >= arrivals_goal)
-        lines.append(
-            f"- wargame, {agents} UAVs, goal at most {steps_goal:.0f} steps and at least "
-            f"{arrivals_goal:.2f} arrivals: **{'reached' if reached else 'not reached'}** — "
-            f"best seed ({best.name}) {b['steps_per_episode']:.1f} steps, "
-            f"{b['arrivals_per_episode']:.2f} arrivals, "
-            f"{b['detections_per_episode']:.2f} UAVs detected per episode, "
-            f"in {_train_minutes(best)} min of training.")
+        for who, algos in (("fast-MARDPG", ("mardpg",)), ("any learner", ("maddpg", "mardpg"))):
+            runs = [r for r in records if r.key[:2] == ("wargame", agents)
+                    and r.key[2] in algos]
+            if not runs:
+                lines.append(f"- wargame, {agents} UAVs, {who}: no run recorded yet.")
+                continue
+            best = max(runs, key=lambda r: (r.report["arrivals_per_episode"],
+                                            -r.report["steps_per_episode"]))
+            b = best.report
+            reached = (b["steps_per_episode"] <= steps_goal
+                       and b["arrivals_per_episode"] >= arrivals_goal)
+            lines.append(
+                f"- wargame, {agents} UAVs, {who}, goal at most {steps_goal:.0f} steps and at "
+                f"least {arrivals_goal:.2f} arrivals: "
+                f"**{'reached' if reached else 'not reached'}** — "
+                f"best run ({best.name}) {b['steps_per_episode']:.1f} steps, "
+                f"{b['arrivals_per_episode']:.2f} arrivals, "
+                f"{b['detections_per_episode']:.2f} UAVs detected per episode, "
+                f"in {_train_minutes(best)} min of training.")
     return lines
 
 
@@ -223,7 +226,8 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     for record in builtin:
         groups[(record.run["scenario"], int(record.run["agents"]))].append(record)
     parts = [intro.strip(), "## Goals", "\n".join(goal_lines(builtin))]
-    for (scenario, agents), members in sorted(groups.items()):
+    for (scenario, agents), members in sorted(groups.items(),
+                                              key=lambda g: (g[0][0] != "wargame", g[0])):
         learned = [r for r in members if r.progress]
         parts += [f"## {scenario}, {agents} UAVs", table_section(scenario, agents, members)]
         if learned:

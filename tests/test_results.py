@@ -62,8 +62,9 @@ def test_page_puts_ours_beside_the_paper_and_judges_the_goal(tmp_path: Path) -> 
     assert "| ours, fast-MARDPG, seed 0 | 1000 | 420.0 ± 0.5 | 2.50 ± 0.50 |" in page
     # two seeds: mean 510 steps, interval 1.96 * sd / sqrt(2) = 1.96 * 127.3 / 1.414 = 176.4
     assert "mean of 2 seeds** | — | 510.0 ± 176.4 | 2.00 ± 0.98 |" in page
-    assert "at least 2.23 arrivals: **reached** — best seed (wargame3-mardpg-s0)" in page
-    assert "wargame, 4 UAVs: no fast-MARDPG run recorded yet." in page
+    assert ("fast-MARDPG, goal at most 429 steps and at least 2.23 arrivals: **reached** — "
+            "best run (wargame3-mardpg-s0)") in page
+    assert "wargame, 4 UAVs, fast-MARDPG: no run recorded yet." in page
     png = (docs / "figures" / "learning-wargame3.png").read_bytes()
     assert png.startswith(b"\x89PNG") and "figures/learning-wargame3.png" in page
 
@@ -72,7 +73,7 @@ def test_goal_not_reached_is_said(tmp_path: Path) -> None:
     results = tmp_path / "results"
     record(results, "wargame3-mardpg-s0", "mardpg", 0, 700.0, 2.5)
     page = render(results, tmp_path, "# R").read_text()
-    assert "**not reached** — best seed (wargame3-mardpg-s0) 700.0 steps, 2.50 arrivals" in page
+    assert "**not reached** — best run (wargame3-mardpg-s0) 700.0 steps, 2.50 arrivals" in page
 
 
 @pytest.mark.parametrize("argv", [["--minutes", "0"], ["--only", "nonsense"]])
