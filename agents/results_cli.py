@@ -69,9 +69,9 @@ READING = """\
   continued seed shows what the issue's full 30 minutes buy it.
 - **Steps.** An episode ends when every target is found; episodes where that never happens
   count their 1000 steps, so the steps column mixes speed and failure.
-- **Detections.** No policy here keeps its UAVs out of the radars: about 2 of 3 (or 4) UAVs
-  are seen at some point of an episode, for the learned policies as for the greedy one,
-  which ignores radars. The detection penalty (1 per step, as much as 1 km of distance) is
+- **Detections.** No policy here keeps its UAVs out of the radars: about 2 of 3 (3 of 4)
+  UAVs are seen at some point of an episode by the learned policies, more than by the greedy
+  one, which ignores radars (see its rows). The detection penalty (1 per step, as much as 1 km of distance) is
   too small against the progress term and the arrival bonus to make a detour pay.
 - **The paper's numbers** come with no interval, seed count or training time; its task may
   be harder than ours (our greedy policy already beats its Table 1 on steps and arrivals).
