@@ -65,14 +65,19 @@ READING = """\
   (LSTM forward and backward over 32 windows of 8 + 4 steps, for each of 3 actors) costs
   about 2.7 times a MADDPG update on this CPU (docs/training.md, Second round), so within the
   same wall-clock it gets a third to a fifth of the updates (see `updates` in
-  `results/<run>/progress.jsonl`), and MADDPG only takes off after 7k-15k updates. The
-  continued seed shows what the issue's full 30 minutes buy it.
+  `results/<run>/progress.jsonl`: 11k against 55k in 12 minutes for seed 2), and MADDPG
+  only takes off after 7k-15k updates. It is slower per update later on too: the seed
+  continued to 30 minutes (26k updates) trains at about 1.9 arrivals with exploration noise,
+  where MADDPG was at 2.8 after 21k, and its deterministic evaluation is worse than its noisy
+  training episodes (1.19 arrivals), which suggests the noise-free recurrent policy gets stuck
+  where the noise shakes it loose.
 - **Steps.** An episode ends when every target is found; episodes where that never happens
   count their 1000 steps, so the steps column mixes speed and failure.
 - **Detections.** No policy here keeps its UAVs out of the radars: about 2 of 3 (3 of 4)
   UAVs are seen at some point of an episode by the learned policies, more than by the greedy
-  one, which ignores radars (see its rows). The detection penalty (1 per step, as much as 1 km of distance) is
-  too small against the progress term and the arrival bonus to make a detour pay.
+  one, which ignores radars (see its rows). The detection penalty (1 per step, as much as
+  1 km of distance) is too small against the progress term and the arrival bonus to make a
+  detour pay.
 - **The paper's numbers** come with no interval, seed count or training time; its task may
   be harder than ours (our greedy policy already beats its Table 1 on steps and arrivals).
 """
