@@ -75,9 +75,9 @@ READING = """\
   count their 1000 steps, so the steps column mixes speed and failure.
 - **Detections.** No policy here keeps its UAVs out of the radars: about 2 of 3 (3 of 4)
   UAVs are seen at some point of an episode by the learned policies, more than by the greedy
-  one, which ignores radars (see its rows). The detection penalty (1 per step, as much as
-  1 km of distance) is too small against the progress term and the arrival bonus to make a
-  detour pay.
+  one, which ignores radars (see its rows). A detection penalty five times larger does not
+  fix it: it costs most of the arrivals and barely changes detections (docs/training.md,
+  Third round).
 - **The paper's numbers** come with no interval, seed count or training time; its task may
   be harder than ours (our greedy policy already beats its Table 1 on steps and arrivals).
 """

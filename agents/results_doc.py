@@ -172,7 +172,13 @@ def transfer_section(records: list[RunRecord]) -> list[str]:
             lines.append(_row(f"{source.name} on the built-in engine", source))
         lines.append(_row(f"{record.run.get('source', '?')} on the {record.run['engine']} "
                           "engine", record))
-    return ["## Transfer: trained on the built-in engine, flown by JSBSim", "\n".join(lines)]
+    notes = [f"- `{r.name}`: 1000 episodes took {r.run['eval_wall_s'] / 60:.0f} minutes "
+             "of wall-clock." for r in moved if "eval_wall_s" in r.run]
+    return ["## Transfer: trained on the built-in engine, flown by JSBSim",
+            "Same scenario, layouts and evaluation; only the flight model differs "
+            "(docs/engines.md, The jsbsim engine). Flown with `--clamp-speed`: the policy's "
+            "speeds keep their trained meaning and are clipped into the engine's range (the "
+            "J3 Cub flies no slower than 22 m/s).", "\n".join(lines), *notes]
 
 
 MIN_EPISODES = 30
