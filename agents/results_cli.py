@@ -45,13 +45,16 @@ wall-clock budget shown, and was evaluated by `acs-eval` over 1000 episodes (32 
 seed 12345, no exploration noise). Intervals are 95% normal intervals over episodes; the
 "mean of seeds" rows give the mean of the seed means and a 95% interval over seeds. The
 paper reports single numbers with no interval or seed count. Training time is the
-wall-clock of `acs-train`, start-up included, while other work shared the machine's two
-cores (so it is an upper bound on what the same run needs on a quiet machine).
+wall-clock of `acs-train`, start-up included; runs trained two at a time (each trainer keeps
+one core busy), and other work shared the machine, so it is an upper bound on what the same
+run needs on a quiet machine. A "continues" run resumed another's final checkpoint (replay
+buffer refilled) and its time includes the run it continues.
 
 Rewards include our progress and boundary terms (docs/scenarios.md, Reward); the metrics
 below do not depend on the reward. The best checkpoint of each algorithm and scenario is
 shipped in `policies/` (`policies/<scenario><N>-<algo>/policy.pt`, with `origin.json` naming
-its run).
+its run); `policies/best.json` names the best of each task, which `acs-demo` and
+`acs-agent --shipped` fly.
 """
 
 
