@@ -13,7 +13,6 @@ references, then the JSBSim transfer evaluation (about 20 minutes).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from datetime import date
@@ -33,6 +32,7 @@ from agents.reproduce import (
     ship_best,
 )
 from agents.results_doc import render
+from agents.shipped import best_group
 
 INTRO = """\
 # Results: the paper's Table 1 on our gateway
@@ -130,14 +130,6 @@ TRANSFER_TASK = "wargame3"
 """The task whose best policy is flown on the jsbsim engine (issue 6, part 5)."""
 
 
-def best_group(task: str) -> str | None:
-    """The group ``policies/best.json`` names for ``task``, if any."""
-    try:
-        return json.loads((POLICIES_DIR / "best.json").read_text())[task]
-    except (OSError, ValueError, KeyError):
-        return None
-
-
 def run_references(runs: list[Run], results: Path) -> None:
     """Evaluate the greedy scripted policy on every task of ``runs`` not yet recorded."""
     for scenario, agents in sorted({(r.scenario, r.agents) for r in runs}):
@@ -177,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         shipped = ship_best(default_runs(), args.results)
         for group, name in shipped.items():
             print(f"shipped {name} as policies/{group}/policy.pt")
-        source = shipped.get(best_group(TRANSFER_TASK))
+        source = shipped.get(best_group(TRANSFER_TASK, POLICIES_DIR) or "")
         if args.transfer and source and not (args.results / f"{source}-on-jsbsim").exists():
             try:
                 report = execute_transfer(source, "jsbsim", args.results)

@@ -15,15 +15,18 @@ POLICY_DIRS = (Path(__file__).resolve().parent.parent / "policies", Path("polici
 working directory (an installed package, the container image)."""
 
 
+def best_group(task: str, folder: Path) -> str | None:
+    """The group ``folder/best.json`` names for ``task`` (``wargame3``...), or ``None``."""
+    try:
+        return json.loads((folder / "best.json").read_text())[task]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
 def shipped_policy(scenario: str, agents: int) -> Path | None:
     """The best shipped checkpoint for ``scenario`` with ``agents`` UAVs, or ``None``."""
-    task = f"{scenario}{agents}"
     for folder in POLICY_DIRS:
-        try:
-            group = json.loads((folder / "best.json").read_text())[task]
-        except (OSError, ValueError, KeyError):
-            continue
-        path = folder / group / "policy.pt"
-        if path.exists():
-            return path
+        group = best_group(f"{scenario}{agents}", folder)
+        if group is not None and (folder / group / "policy.pt").exists():
+            return folder / group / "policy.pt"
     return None

@@ -17,7 +17,7 @@ from sim_server.config import Scenario
 from sim_server.dynamics import FlightModel, KinematicFlight
 from sim_server.movement import KinematicMovement, Movement
 from sim_server.observation import ObservationBuilder, observation_fields
-from sim_server.rewards import combine_rewards, nearest_unfound, outside_area, progress_m
+from sim_server.rewards import combine_rewards, nearest_unfound, outside_area
 from sim_server.sensors import Geometry, Scratch, fold, relative_geometry, squared_range
 from sim_server.world import BatchedWorlds, UavGeodesy
 
@@ -81,10 +81,12 @@ class AcsEngine(Engine):
         w = self.worlds
         w.reset_all(seed)
         k, n = w.pos.shape[:2]
-        self._nearest = self._nearest_unfound_now()
+        geometry = self._geometry()
+        self._nearest = nearest_unfound(geometry.d2[:, :, n + self.scenario.radar.count:],
+                                        w.found)
         return self._result(np.zeros((k, n), np.float32), np.zeros(k, bool),
                             np.zeros(k, bool), np.ones(k, bool), [], w.velocity_xy(),
-                            self._geometry(), self.movement.geodesy(w)())
+                            geometry, self.movement.geodesy(w)())
 
     def hold_command(self) -> tuple[np.ndarray, np.ndarray]:
         """Current speed and heading of every UAV, as a command."""
@@ -130,11 +132,6 @@ class AcsEngine(Engine):
         return self._result(reward, terminated, truncated, resetting, events, vel, geometry,
                             geodesy())
 
-    def _nearest_unfound_now(self) -> np.ndarray:
-        """(K, N) distance, m, of each UAV to its nearest unfound target in the current state."""
-        n, r = len(self.names), self.scenario.radar.count
-        return nearest_unfound(self._geometry().d2[:, :, n + r:], self.worlds.found)
-
     def _geometry(self) -> Geometry:
         """Relative positions and squared distances of the current state."""
         w = self.worlds
@@ -175,8 +172,11 @@ class AcsEngine(Engine):
                                "other": self.names[j]})
         w.contacts = contacts
         nearest = nearest_unfound(d2_target, w.found)
-        progress = (progress_m(self._nearest, d2_target, found_before)
-                    if s.reward.progress_weight else 0.0)
+        progress = 0.0
+        if s.reward.progress_weight:   # measured to the targets unfound when the step began
+            before = (nearest_unfound(d2_target, found_before) if arrivals_by_uav.any()
+                      else nearest)
+            progress = self._nearest - before
         self._nearest = nearest
         outside = (outside_area(w.pos, s.area.size_m / 2) if s.reward.boundary_penalty
                    else 0.0)

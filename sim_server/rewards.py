@@ -41,9 +41,11 @@ def combine_rewards(cfg: RewardConfig, nearest: np.ndarray, colliding: np.ndarra
                     outside: np.ndarray | float = 0.0) -> np.ndarray:
     """(K, N) float32 rewards from the nearest-unfound-target distance and per-UAV terms.
 
-    ``progress`` is the step's decrease of that distance, m (see :func:`progress_m`);
-    ``outside`` flags UAVs outside the mission area. Both only count when their weights are
-    not 0.
+    ``progress`` is the step's decrease, m, of each UAV's distance to its nearest target among
+    those unfound when the step began (the same targets before and after, so finding one is
+    not a sudden loss of progress): the difference of the potential ``-nearest``
+    (potential-based shaping, Ng et al. 1999, with the discount left out). ``outside`` flags
+    UAVs outside the mission area. Both only count when their weights are not 0.
     """
     reward = (-nearest / cfg.distance_scale_m
               - cfg.collision_penalty * colliding
@@ -54,18 +56,6 @@ def combine_rewards(cfg: RewardConfig, nearest: np.ndarray, colliding: np.ndarra
     if cfg.boundary_penalty:
         reward = reward - cfg.boundary_penalty * outside
     return reward.astype(np.float32)
-
-
-def progress_m(previous_nearest: np.ndarray, uav_target_d2: np.ndarray,
-               found_before: np.ndarray) -> np.ndarray:
-    """(K, N) decrease, m, of each UAV's distance to its nearest target unfound before the step.
-
-    The same targets count before and after (those unfound when the step began), so finding a
-    target is not a sudden loss of progress: the distance term then jumps to the next target,
-    the progress term does not. This is the difference of the potential ``-nearest``
-    (potential-based shaping, Ng et al. 1999, with the discount left out).
-    """
-    return previous_nearest - nearest_unfound(uav_target_d2, found_before)
 
 
 def outside_area(pos: np.ndarray, half_size_m: float) -> np.ndarray:

@@ -56,7 +56,7 @@ from acs_bridge.engine import (
     ObservationField,
     StepResult,
 )
-from acs_bridge.geodesy import LocalFrame
+from acs_bridge.geodesy import LocalFrame, ecef_to_lla
 from sim_server.config import OriginConfig, ScenarioError
 
 ENGINE_NAME = "mpe"
@@ -242,18 +242,20 @@ class MpeEngine(Engine):
             terminated[world] = any(term.values())
             truncated[world] = any(trunc.values()) and not terminated[world]
             self.episode_step[world] += 1
-        self._sense(~resetting, events)
+        state = self._positions_and_velocities()
+        self._sense(~resetting, events, *state[:2])
         self.done = terminated | truncated
         for world in np.flatnonzero(self.done):
             events.append({"world": int(world), "kind": "episode_end",
                            "reason": "terminated" if terminated[world] else "truncated",
                            "steps": int(self.episode_step[world]),
                            "arrivals": int(self.found[world].sum()), "detected_uavs": 0})
-        return self._result(reward, resetting, events, terminated, truncated)
+        return self._result(reward, resetting, events, terminated, truncated, state)
 
-    def _sense(self, live: np.ndarray, events: list[dict[str, Any]]) -> None:
-        """Update coverage and contacts of live worlds, adding arrival and collision events."""
-        agents, landmarks, _ = self._positions_and_velocities()
+    def _sense(self, live: np.ndarray, events: list[dict[str, Any]], agents: np.ndarray,
+               landmarks: np.ndarray) -> None:
+        """Update coverage and contacts of live worlds from (K, N, 2) agent and (K, T, 2)
+        landmark positions, adding arrival and collision events."""
         d_target = np.linalg.norm(agents[:, :, None] - landmarks[:, None], axis=-1)
         fresh = (d_target < COVER_RADIUS_UNITS).any(axis=1) & ~self.found & live[:, None]
         for world, target in np.argwhere(fresh):
@@ -283,13 +285,15 @@ class MpeEngine(Engine):
         """ENU, LLA and ECEF of (K, M, 2) MPE positions at height ``up``."""
         enu = np.concatenate([xy * METRES_PER_UNIT, np.full((*xy.shape[:-1], 1), up)], -1)
         ecef = self.frame.enu_to_ecef(enu)
-        return {"enu": enu, "lla": self.frame.enu_to_lla(enu), "ecef": ecef}
+        return {"enu": enu, "lla": ecef_to_lla(ecef), "ecef": ecef}
 
     def _result(self, reward: np.ndarray, reset: np.ndarray, events: list[dict[str, Any]],
                 terminated: np.ndarray | None = None,
-                truncated: np.ndarray | None = None) -> StepResult:
-        """Package the current state of all worlds."""
-        agents, landmarks, vel = self._positions_and_velocities()
+                truncated: np.ndarray | None = None,
+                state: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> StepResult:
+        """Package the current state of all worlds (``state``: their positions and velocities,
+        read again if not given)."""
+        agents, landmarks, vel = state or self._positions_and_velocities()
         k, n = self.found.shape
         vel_enu = np.zeros((k, n, 3), np.float32)
         vel_enu[..., :2] = vel * self.m_per_s
