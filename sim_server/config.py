@@ -118,6 +118,11 @@ class RewardConfig:
     target, over ``distance_scale_m`` (0: off, the paper's reward)."""
     boundary_penalty: float = 0.0
     """Subtracted per step while a UAV is outside the mission area (0: off, as in the paper)."""
+    route_distance: bool = False
+    """Measure the distance and progress terms along routes that keep out of the radars
+    (``sim_server.route_field``) instead of the straight line (false: the paper's distance)."""
+    route_margin_m: float = 200.0
+    """With ``route_distance``: metres beyond each radar's range that the routes keep clear."""
 
 
 @dataclass(frozen=True)
@@ -219,6 +224,7 @@ def _check(s: Scenario) -> None:
         (s.episode.max_steps >= 1, "[episode] max_steps must be at least 1"),
         (s.episode.dt > 0, "[episode] dt must be positive"),
         (s.reward.distance_scale_m > 0, "[reward] distance_scale_m must be positive"),
+        (s.reward.route_margin_m >= 0, "[reward] route_margin_m must not be negative"),
     ]
     rules += load_family(s.family.name).rules(s)
     for ok, message in rules:

@@ -21,6 +21,7 @@ from sim_server.families import load_family
 from sim_server.families.contract import RewardTerms, Snapshot
 from sim_server.movement import KinematicMovement, Movement
 from sim_server.rewards import nearest_unfound, outside_area
+from sim_server.route_field import RouteField
 from sim_server.sensors import Geometry, Scratch, fold, relative_geometry, squared_range
 from sim_server.world import BatchedWorlds, UavGeodesy
 
@@ -64,6 +65,12 @@ class AcsEngine(Engine):
         self._scratch = Scratch()
         self._nearest = np.zeros((n_worlds, n))
         """Each UAV's distance to its nearest unfound target after the last state (progress)."""
+        self._routes = None
+        if scenario.reward.route_distance:
+            self._routes = RouteField(scenario.area.size_m, scenario.radar.detection_range_m,
+                                      scenario.reward.route_margin_m, n_worlds, t)
+            self.worlds.on_reset.append(
+                lambda worlds, reset: self._routes.reset(reset, worlds.radar_xy, worlds.target_xy))
         self.info = EngineInfo(
             engine=ENGINE_NAME, scenario=scenario.name, agents=self.names, n_worlds=n_worlds,
             n_radars=r, n_targets=t, dt=scenario.episode.dt,
@@ -89,8 +96,8 @@ class AcsEngine(Engine):
         w.reset_all(seed)
         k, n = w.pos.shape[:2]
         geometry = self._geometry()
-        self._nearest = nearest_unfound(geometry.d2[:, :, n + self.scenario.radar.count:],
-                                        w.found)
+        self._nearest = nearest_unfound(
+            self._goal_d2(geometry.d2[:, :, n + self.scenario.radar.count:]), w.found)
         return self._result(np.zeros((k, n), np.float32), np.zeros(k, bool),
                             np.zeros(k, bool), np.ones(k, bool), [], w.velocity_xy(),
                             geometry, self.movement.geodesy(w)())
@@ -173,10 +180,11 @@ class AcsEngine(Engine):
             happened.extend(events.collision(world, self.names[i], self.names[j])
                             for world, i, j in np.argwhere(np.triu(fresh, 1)))
         w.contacts = contacts
-        nearest = nearest_unfound(d2_target, w.found)
+        d2_goal = self._goal_d2(d2_target)
+        nearest = nearest_unfound(d2_goal, w.found)
         progress = 0.0
         if s.reward.progress_weight:   # measured to the targets unfound when the step began
-            before = (nearest_unfound(d2_target, found_before) if arrivals_by_uav.any()
+            before = (nearest_unfound(d2_goal, found_before) if arrivals_by_uav.any()
                       else nearest)
             progress = self._nearest - before
         self._nearest = nearest
@@ -185,6 +193,13 @@ class AcsEngine(Engine):
         reward = self.family.reward(s, RewardTerms(nearest, fold(np.logical_or, contacts, 2),
                                                    detected, arrivals_by_uav, progress, outside))
         return np.where(live[:, None], reward, np.float32(0.0)) if any_reset else reward
+
+    def _goal_d2(self, d2_target: np.ndarray) -> np.ndarray:
+        """(K, N, T) squared distances the reward measures to the targets: straight (the
+        sensed ``d2_target``) or, with ``[reward] route_distance``, along radar-free routes."""
+        if self._routes is None:
+            return d2_target
+        return np.square(self._routes.distances(self.worlds.pos))
 
     def _arrivals(self, d2_target: np.ndarray, in_view: np.ndarray,
                   happened: list[Event]) -> np.ndarray:

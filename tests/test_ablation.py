@@ -8,7 +8,7 @@ from test_results import record
 from agents.apps import eval as eval_app
 from agents.apps import train as train_app
 from agents.learn.overrides import parse_sets
-from agents.study.ablation import BEST, VARIANTS, ablation_runs
+from agents.study.ablation import FULL, VARIANTS, ablation_runs
 from agents.study.reproduce import default_runs
 from agents.study.results_doc import load_records, render
 
@@ -18,7 +18,9 @@ def test_variant_runs_have_their_own_names_and_commands() -> None:
     names = [r.name for r in runs]
     assert len(set(names)) == len(names)
     assert not set(names) & {r.name for r in default_runs()}
-    assert f"wargame3-maddpg-{BEST}-full-s2" in names and f"wargame4-maddpg-{BEST}-full-s0" in names
+    for best in FULL:
+        assert f"wargame3-maddpg-{best}-full-s2" in names
+        assert f"wargame4-maddpg-{best}-full-s0" in names
     for run in runs:
         train = train_app.build_parser().parse_args(run.train_command()[1:])
         assert parse_sets(train.set).items() >= parse_sets(run.sets).items()
@@ -46,8 +48,9 @@ def test_page_has_the_ablation_apart_from_table_1(tmp_path: Path) -> None:
     results, docs = tmp_path / "results", tmp_path / "docs"
     record(results, "wargame3-maddpg-s0", "maddpg", 0, 700.0, 2.0)
     _variant(results, "wargame3-maddpg-base-s0", "base", 3, 0, 0.1)
+    best = FULL[0]
     for seed in (0, 1, 2):
-        _variant(results, f"wargame3-maddpg-{BEST}-full-s{seed}", f"{BEST}-full", 3, seed, 0.9)
+        _variant(results, f"wargame3-maddpg-{best}-full-s{seed}", f"{best}-full", 3, seed, 0.9)
     assert len(load_records(results)) == 5
     text = render(results, docs, "# Results").read_text()
     table_1 = text.split("## Issue 13")[0]

@@ -35,6 +35,10 @@ NO_DISTANCE = "agents/study/scenarios/wargame-no-distance.toml"
 and the progress term kept at 10 per km (``progress_weight`` 1e5): the reward then prices a
 detection step at 3 steps of progress instead of a fraction of the distance term."""
 
+ROUTE = "agents/study/scenarios/wargame-route.toml"
+"""The wargame with the distance and progress terms measured along radar-free routes
+(``[reward] route_distance``, ``sim_server/route_field.py``) instead of the straight line."""
+
 VARIANTS = (
     Variant("base", "none: the reproduction's settings (batch 256, an update every 2 ticks)"),
     Variant("repeat4", "a decision every 4 ticks (`action_repeat=4`)", ("action_repeat=4",)),
@@ -48,11 +52,14 @@ VARIANTS = (
             NO_DISTANCE),
     Variant("nodist-demo8-bc10", "nodist + demo8-bc10", ("demo_worlds=8", "bc_weight=10.0"),
             NO_DISTANCE),
+    Variant("route", "distance and progress measured along radar-free routes "
+            "(`wargame-route.toml`)", scenario_file=ROUTE),
 )
 """The screening rows, in the order of the table."""
 
-BEST = "demo4-bc1"
-"""The variant trained on the full budget with 3 seeds (the most arrivals in screening)."""
+FULL = ("demo4-bc1", "route")
+"""The variants trained on the full budget with 3 seeds: ``demo4-bc1`` had the most arrivals
+in the first screening; ``route`` came after it (docs/training.md, Fifth round)."""
 
 SCREEN_MINUTES = 6.0
 """Budget of each screening row."""
@@ -80,12 +87,13 @@ def _run(v: Variant, agents: int, seed: int, minutes: float, full: bool) -> Run:
 def ablation_runs(minutes: float = SCREEN_MINUTES, full_minutes: float = FULL_MINUTES
                   ) -> list[Run]:
     """Every screening row on wargame with 3 UAVs (seed 0, ``minutes`` each, 200 evaluation
-    episodes); then, on ``full_minutes`` with 1000 evaluation episodes, the best variant
-    with seeds 0-2 and the base with seed 0 on 3 UAVs, and the best variant with seeds 0-2
-    on 4 UAVs (``...-<variant>-full-s<seed>``)."""
+    episodes); then, on ``full_minutes`` with 1000 evaluation episodes, each variant of
+    :data:`FULL` with seeds 0-2 and the base with seed 0 on 3 UAVs, and each of :data:`FULL`
+    with seeds 0-2 on 4 UAVs (``...-<variant>-full-s<seed>``)."""
     runs = [_run(v, 3, 0, minutes, False) for v in VARIANTS]
-    best = variant(BEST)
-    runs += [_run(best, 3, seed, full_minutes, True) for seed in (0, 1, 2)]
+    for name in FULL:
+        runs += [_run(variant(name), 3, seed, full_minutes, True) for seed in (0, 1, 2)]
     runs.append(_run(variant("base"), 3, 0, full_minutes, True))
-    runs += [_run(best, 4, seed, full_minutes, True) for seed in (0, 1, 2)]
+    for name in FULL:
+        runs += [_run(variant(name), 4, seed, full_minutes, True) for seed in (0, 1, 2)]
     return runs
