@@ -29,7 +29,6 @@ and what could not be recovered is reported exactly (:attr:`Client.lost`).
 from __future__ import annotations
 
 import logging
-import queue
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -63,6 +62,7 @@ from acs_bridge.rejects import Rejections
 from acs_bridge.schema import ProtocolError
 from acs_bridge.session import open_client
 from acs_bridge.validate import read_frame
+from acs_bridge.wake_queue import WakeQueue
 from acs_bridge.zenoh_config import ZenohOptions
 
 __all__ = ["Client", "GatewayError", "GatewayTimeoutError", "IncompatibleRunError",
@@ -114,7 +114,7 @@ class Client(RunFollowing):
         self._own_session = session is None
         self.session = session or open_client(connect, timeout_s, zenoh_options)
         self._inbox = Inbox(inbox_frames, inbox_bytes) if observer else Inbox()
-        self._errors: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._errors: WakeQueue[bytes] = WakeQueue()
         self._subscribers = self._subscribe()
         self.presence = Presence(self.session, sim)
         self._commands = (self.session.declare_publisher(

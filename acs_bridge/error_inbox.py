@@ -7,9 +7,10 @@ import queue
 from acs_bridge.messages import error_from_bytes
 from acs_bridge.rejects import Rejections
 from acs_bridge.schema import ProtocolError
+from acs_bridge.wake_queue import WakeQueue
 
 
-def drain_errors(inbox: queue.SimpleQueue[bytes], sim: str,
+def drain_errors(inbox: WakeQueue[bytes], sim: str,
                  rejected: Rejections) -> list[dict]:
     """Every valid ``error`` message of simulation ``sim`` queued in ``inbox``, oldest first;
     malformed ones and those of other simulations are counted in ``rejected`` and skipped."""

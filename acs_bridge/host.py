@@ -55,6 +55,7 @@ from acs_bridge.ownership import DEFAULT_LEASE_S, OwnerBook
 from acs_bridge.rejects import Rejections
 from acs_bridge.schema import ProtocolError, short_repr
 from acs_bridge.stepper import Stepper
+from acs_bridge.wake_queue import WakeQueue
 
 log = logging.getLogger("acs.host")
 
@@ -129,7 +130,7 @@ class Host:
         self.refused = 0
         self.timeouts = 0
         sim = config.sim
-        self._queue: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
+        self._queue: WakeQueue[tuple[str, Any]] = WakeQueue()
         self._info = info_to_message(
             engine.info, sim, config.mode, config.command_timeout_s, config.rate_hz,
             config.stale_ticks, self.run,

@@ -13,12 +13,15 @@ import threading
 
 import zenoh
 
+from acs_bridge.wake_queue import WakeQueue
+
 
 class Inbox:
     """Payloads of one subscription, oldest first, within ``max_items`` and ``max_bytes``.
 
-    A :class:`queue.SimpleQueue` (fast wake-ups for the lockstep round trip) with the counts
-    beside it; the callback itself takes the oldest payloads off when over a bound.
+    A :class:`~acs_bridge.wake_queue.WakeQueue` (fast wake-ups for the lockstep round trip,
+    safe against signals) with the counts beside it; the callback itself takes the oldest
+    payloads off when over a bound.
     """
 
     def __init__(self, max_items: int | None = None, max_bytes: int | None = None) -> None:
@@ -26,7 +29,7 @@ class Inbox:
                                                          and max_bytes < 1):
             raise ValueError("an inbox must hold at least one payload and one byte")
         self.max_items, self.max_bytes = max_items, max_bytes
-        self._items: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._items: WakeQueue[bytes] = WakeQueue()
         self._count = self._bytes = 0
         self._lock = threading.Lock()
         self.dropped = 0

@@ -7,6 +7,7 @@ message, so a launcher's child never outlives it for long.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -17,9 +18,14 @@ HARD_EXIT_S = 30.0
 
 
 def _exit_hard(seconds: float) -> None:
-    """End the process now (stop requested ``seconds`` ago and it is still running)."""
-    print(f"{os.path.basename(sys.argv[0])}: did not stop within {seconds:g}s of the stop "
-          "signal; exiting hard", file=sys.stderr, flush=True)
+    """End the process now (stop requested ``seconds`` ago and it is still running).
+
+    The message is best effort: a launcher that died takes the stderr pipe with it, and a
+    failed write must not stop the exit (it once left an orphan running).
+    """
+    with contextlib.suppress(Exception):
+        print(f"{os.path.basename(sys.argv[0])}: did not stop within {seconds:g}s of the "
+              "stop signal; exiting hard", file=sys.stderr, flush=True)
     os._exit(1)
 
 

@@ -20,6 +20,7 @@ import zenoh
 
 from acs_bridge import keys
 from acs_bridge.engine import EngineInfo
+from acs_bridge.wake_queue import WakeQueue
 
 MAX_CHECKED_RUNS = 256
 """Run ids found not to be the server's that are remembered (so a junk token is asked
@@ -35,7 +36,7 @@ class Presence:
     """The liveliness tokens of one simulation's servers, as they come and go."""
 
     def __init__(self, session: zenoh.Session, sim: str) -> None:
-        self._changes: queue.SimpleQueue[tuple[bool, str]] = queue.SimpleQueue()
+        self._changes: WakeQueue[tuple[bool, str]] = WakeQueue()
         self._subscriber = session.liveliness().declare_subscriber(
             keys.all_alive(sim), self._on_sample, history=True)
         self.alive: set[str] = set()

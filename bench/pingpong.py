@@ -8,7 +8,7 @@ publishers use BLOCK congestion control. Two receive patterns are measured:
 - ``fifo`` (the bare baseline): Zenoh's own FIFO channel, the receiving thread blocks in
   ``recv()`` inside Zenoh;
 - ``queue`` (the gateway's pattern in ``acs_bridge.host`` and ``acs_bridge.client``): the
-  subscriber callback copies the payload onto a Python ``SimpleQueue`` that the main thread
+  subscriber callback copies the payload onto the gateway's ``WakeQueue`` that the main thread
   waits on with a deadline.
 """
 
@@ -22,6 +22,7 @@ import time
 import zenoh
 
 from acs_bridge.session import open_client, open_router
+from acs_bridge.wake_queue import WakeQueue
 from acs_bridge.zenoh_config import ZenohOptions, add_zenoh_arguments, zenoh_options
 
 PING_KEY = "acs-bench/ping"
@@ -45,7 +46,7 @@ def serve_pong(listen: str, pattern: str, options: ZenohOptions | None = None) -
             sub = session.declare_subscriber(PING_KEY)
             while True:
                 pub.put(sub.recv().payload.to_bytes())
-        inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        inbox: WakeQueue[bytes] = WakeQueue()
         session.declare_subscriber(PING_KEY, lambda s: inbox.put(s.payload.to_bytes()))
         while True:
             pub.put(inbox.get())
@@ -68,7 +69,7 @@ class Pinger:
         self.session = open_client(connect, zenoh_options=options)
         self._pub = self.session.declare_publisher(
             PING_KEY, congestion_control=zenoh.CongestionControl.BLOCK)
-        self._inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._inbox: WakeQueue[bytes] = WakeQueue()
         self._fifo = pattern == "fifo"
         if self._fifo:
             self._sub = self.session.declare_subscriber(PONG_KEY)

@@ -26,6 +26,8 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from acs_bridge.wake_queue import WakeQueue
+
 STOP_GRACE_S = 10.0
 """How long a child gets to exit after SIGTERM before it is killed."""
 
@@ -133,7 +135,7 @@ class Child:
         other_name = "stderr" if stream == "stdout" else "stdout"
         popen.setdefault(other_name, subprocess.DEVNULL if other is None else other)
         self.popen = start(argv, **{stream: subprocess.PIPE}, text=True, **popen)
-        self.lines: queue.SimpleQueue[str] = queue.SimpleQueue()
+        self.lines: WakeQueue[str] = WakeQueue()
         self.seen: list[str] = []
         """Every line taken from the queue so far (for failure messages)."""
         self._reader = threading.Thread(target=self._read, args=(getattr(self.popen, stream),),

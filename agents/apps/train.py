@@ -39,6 +39,7 @@ from tqdm import tqdm
 
 from acs_bridge.client import Client
 from acs_bridge.session import free_loopback_endpoint
+from acs_bridge.wake_queue import WakeQueue
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from agents.apps.trainer import READY_LINE
 from agents.learn.checkpoint import sidecar_path
@@ -122,7 +123,7 @@ class TrainerOutput:
     """A thread copying the trainer's stdout into ``progress.jsonl`` and a queue of lines."""
 
     def __init__(self, stream: IO[str], path: Path) -> None:
-        self.lines: queue.SimpleQueue[str | None] = queue.SimpleQueue()
+        self.lines: WakeQueue[str | None] = WakeQueue()
         self._thread = threading.Thread(target=self._copy, args=(stream, path), daemon=True)
         self._thread.start()
 

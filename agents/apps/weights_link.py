@@ -23,6 +23,7 @@ from acs_bridge import keys
 from acs_bridge.messages import Weights, weights_from_bytes
 from acs_bridge.rejects import Rejections
 from acs_bridge.schema import ProtocolError
+from acs_bridge.wake_queue import WakeQueue
 
 log = logging.getLogger("acs.weights")
 
@@ -32,7 +33,7 @@ class WeightsPublisher:
 
     def __init__(self, session: zenoh.Session, sim: str) -> None:
         self.key = keys.weights(sim)
-        self._queries: queue.SimpleQueue[zenoh.Query] = queue.SimpleQueue()
+        self._queries: WakeQueue[zenoh.Query] = WakeQueue()
         self._publisher = session.declare_publisher(
             self.key, congestion_control=zenoh.CongestionControl.BLOCK)
         self._queryable = session.declare_queryable(self.key, self._queries.put)
@@ -67,7 +68,7 @@ class WeightsFeed:
         self.session, self.key, self.sim = session, keys.weights(sim), sim
         self.rejected = Rejections(log, f"weights message on {self.key}")
         """Messages skipped, by reason."""
-        self._inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._inbox: WakeQueue[bytes] = WakeQueue()
         self._subscriber = session.declare_subscriber(
             self.key, lambda s: self._inbox.put(s.payload.to_bytes()))
 
