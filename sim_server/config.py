@@ -123,6 +123,11 @@ class RewardConfig:
     (``sim_server.route_field``) instead of the straight line (false: the paper's distance)."""
     route_margin_m: float = 200.0
     """With ``route_distance``: metres beyond each radar's range that the routes keep clear."""
+    proximity_penalty: float = 0.0
+    """Subtracted per step for each radar, times how far the UAV is into the zone of
+    ``proximity_margin_m`` beyond its range, in margins (1 at the range, more inside; 0: off)."""
+    proximity_margin_m: float = 500.0
+    """Width of the zone beyond each radar's range where ``proximity_penalty`` counts."""
 
 
 @dataclass(frozen=True)
@@ -225,6 +230,7 @@ def _check(s: Scenario) -> None:
         (s.episode.dt > 0, "[episode] dt must be positive"),
         (s.reward.distance_scale_m > 0, "[reward] distance_scale_m must be positive"),
         (s.reward.route_margin_m >= 0, "[reward] route_margin_m must not be negative"),
+        (s.reward.proximity_margin_m > 0, "[reward] proximity_margin_m must be positive"),
     ]
     rules += load_family(s.family.name).rules(s)
     for ok, message in rules:

@@ -20,7 +20,7 @@ from sim_server.dynamics import FlightModel, KinematicFlight
 from sim_server.families import load_family
 from sim_server.families.contract import RewardTerms, Snapshot
 from sim_server.movement import KinematicMovement, Movement
-from sim_server.rewards import nearest_unfound, outside_area
+from sim_server.rewards import nearest_unfound, outside_area, radar_proximity
 from sim_server.route_field import RouteField
 from sim_server.sensors import Geometry, Scratch, fold, relative_geometry, squared_range
 from sim_server.world import BatchedWorlds, UavGeodesy
@@ -190,8 +190,12 @@ class AcsEngine(Engine):
         self._nearest = nearest
         outside = (outside_area(w.pos, s.area.size_m / 2) if s.reward.boundary_penalty
                    else 0.0)
+        near = (radar_proximity(geometry.d2[:, :, n:n + r], s.radar.detection_range_m,
+                                s.reward.proximity_margin_m)
+                if s.reward.proximity_penalty else 0.0)
         reward = self.family.reward(s, RewardTerms(nearest, fold(np.logical_or, contacts, 2),
-                                                   detected, arrivals_by_uav, progress, outside))
+                                                   detected, arrivals_by_uav, progress, outside,
+                                                   near))
         return np.where(live[:, None], reward, np.float32(0.0)) if any_reset else reward
 
     def _goal_d2(self, d2_target: np.ndarray) -> np.ndarray:

@@ -32,3 +32,11 @@ def nearest_unfound(uav_target_d2: np.ndarray, found: np.ndarray) -> np.ndarray:
 def outside_area(pos: np.ndarray, half_size_m: float) -> np.ndarray:
     """(K, N) bool: the UAV's east or north coordinate lies beyond ``half_size_m`` of the origin."""
     return np.abs(pos).max(axis=-1) > half_size_m
+
+
+def radar_proximity(uav_radar_d2: np.ndarray, range_m: float, margin_m: float) -> np.ndarray:
+    """(K, N) how deep each UAV is into the zones of ``margin_m`` beyond the radars' range,
+    in margins, summed over radars: 0 at ``range_m + margin_m`` or farther, 1 at the range,
+    more inside it. Takes squared distances (K, N, R)."""
+    depth = (range_m + margin_m - np.sqrt(uav_radar_d2)) / margin_m
+    return np.maximum(depth, 0.0).sum(axis=-1)

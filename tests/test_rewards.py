@@ -1,6 +1,7 @@
 """The optional reward terms: progress toward the nearest unfound target, and leaving the area."""
 
 import numpy as np
+import pytest
 
 from tests.test_engine import east, engine_with, place
 
@@ -45,3 +46,32 @@ def test_boundary_penalty_only_outside_the_square() -> None:
 def test_terms_are_off_by_default() -> None:
     e = engine_with()
     assert e.scenario.reward.progress_weight == 0 and e.scenario.reward.boundary_penalty == 0
+
+
+def test_radar_proximity_counts_depth_into_the_margin_of_every_radar() -> None:
+    from sim_server.rewards import radar_proximity
+
+    d = np.array([[[2100.0, 1750.0, 1500.0, 1000.0]]])   # 1 world, 1 UAV, 4 radars
+    depth = radar_proximity(d ** 2, 1500.0, 500.0)
+    assert depth.shape == (1, 1)
+    assert depth[0, 0] == pytest.approx(0.0 + 0.5 + 1.0 + 2.0)
+
+
+def test_the_proximity_penalty_is_charged_only_when_weighted() -> None:
+    import dataclasses
+
+    from sim_server.config import load_scenario
+    from sim_server.engine import AcsEngine
+
+    avoid = load_scenario("agents/study/scenarios/wargame-avoid.toml", agents=3)
+    off = dataclasses.replace(avoid, reward=dataclasses.replace(avoid.reward,
+                                                                proximity_penalty=0.0))
+    rewards = []
+    for scenario in (off, avoid):
+        engine = AcsEngine(scenario, 16)
+        engine.reset(5)
+        speed, direction = engine.hold_command()
+        for _ in range(60):
+            result = engine.step(speed, direction)
+        rewards.append(result.reward)
+    assert (rewards[1] <= rewards[0] + 1e-6).all() and (rewards[1] < rewards[0]).any()

@@ -39,6 +39,10 @@ ROUTE = "agents/study/scenarios/wargame-route.toml"
 """The wargame with the distance and progress terms measured along radar-free routes
 (``[reward] route_distance``, ``sim_server/route_field.py``) instead of the straight line."""
 
+AVOID = "agents/study/scenarios/wargame-avoid.toml"
+"""Radar avoidance made local: the no-distance reward, a detection penalty of 5 and a
+``proximity_penalty`` of 5 within 500 m beyond each radar's range."""
+
 VARIANTS = (
     Variant("base", "none: the reproduction's settings (batch 256, an update every 2 ticks)"),
     Variant("repeat4", "a decision every 4 ticks (`action_repeat=4`)", ("action_repeat=4",)),
@@ -54,10 +58,12 @@ VARIANTS = (
             NO_DISTANCE),
     Variant("route", "distance and progress measured along radar-free routes "
             "(`wargame-route.toml`)", scenario_file=ROUTE),
+    Variant("avoid", "nodist, a detection step costs 5, radars repel from 500 m beyond their "
+            "range (`wargame-avoid.toml`)", scenario_file=AVOID),
 )
 """The screening rows, in the order of the table."""
 
-FULL = ("demo4-bc1", "route")
+FULL = ("demo4-bc1", "route", "avoid")
 """The variants trained on the full budget with 3 seeds: ``demo4-bc1`` had the most arrivals
 in the first screening; ``route`` came after it (docs/training.md, Fifth round)."""
 

@@ -50,6 +50,9 @@ class RewardTerms(NamedTuple):
     outside: np.ndarray | float
     """(K, N) bool: outside the mission area; 0.0 when ``[reward] boundary_penalty`` is 0
     (not computed)."""
+    proximity: np.ndarray | float = 0.0
+    """(K, N) depth into the zones beyond the radars' ranges, summed over radars, in margins;
+    0.0 when ``[reward] proximity_penalty`` is 0 (not computed)."""
 
 
 class Observer(Protocol):

@@ -23,6 +23,7 @@ explicit, plus our terms; docs/scenarios.md, Reward)::
           + arrival_bonus * (targets credited to i)       (ours: makes arrivals worth it)
           + progress_weight * (d_before - d_after) / distance_scale_m      (ours, 0: off)
           - boundary_penalty * [i outside the area square]                  (ours, 0: off)
+          - proximity_penalty * sum_r max(0, (R + m - d(i, r)) / m)         (ours, 0: off)
 
 Each UAV's reward depends only on the state, never on the order agents are read.
 
@@ -120,6 +121,8 @@ def reward(scenario: Scenario, terms: RewardTerms) -> np.ndarray:
         value = value + cfg.progress_weight * terms.progress / cfg.distance_scale_m
     if cfg.boundary_penalty:
         value = value - cfg.boundary_penalty * terms.outside
+    if cfg.proximity_penalty:
+        value = value - cfg.proximity_penalty * terms.proximity
     return value.astype(np.float32)
 
 
