@@ -12,8 +12,9 @@ with the exploration std each message carries (and its ``pace_ticks``, docs/trai
 A learned agent always listens on ``acs/<sim>/weights`` and swaps in newer actor weights
 between ticks, without stopping; it logs ``weights version V in use`` each time. A learned
 policy trained with ``action_repeat`` M holds each command for M episode steps, in training
-and evaluation; with ``demo_worlds`` D, ``--train`` flies worlds 0..D-1 with the radar-aware
-planner (docs/training.md, Options for avoiding the radars).
+and evaluation, and one with ``shield_margin_m`` has its headings shielded from the radars
+(``agents.policies.shield``); with ``demo_worlds`` D, ``--train`` flies worlds 0..D-1 with
+the radar-aware planner (docs/training.md, Options for avoiding the radars).
 
 The agent joins at the server's latest frame, then answers each new frame of every world
 with one command for all UAVs. When the server restarts (a new run), it answers the new
@@ -67,6 +68,7 @@ from agents.policies.demonstrations import DemonstrationMix
 from agents.policies.learned import LearnedPolicy
 from agents.policies.planner import RadarAwarePlanner
 from agents.policies.scripted import GreedyPolicy
+from agents.policies.shield import RadarShield
 from agents.policies.shipped import shipped_policy
 
 log = logging.getLogger("acs.agent")
@@ -308,14 +310,17 @@ def make_policy(args: argparse.Namespace, client: Client,
 
 def with_options(policy: LearnedPolicy, info: EngineInfo, train: bool) -> FramePolicy:
     """``policy`` as its hyperparameters fly it: with the planner on the demonstration worlds
-    when training (``demo_worlds``), and holding commands between decisions
-    (``action_repeat``); ``policy`` itself when neither option is set."""
+    when training (``demo_worlds``), its headings shielded from the radars
+    (``shield_margin_m``), and holding commands between decisions (``action_repeat``);
+    ``policy`` itself when no option is set."""
     hp = policy.learner.hparams
     flying: FramePolicy = policy
     if train and hp.demo_worlds > 0:
         flying = DemonstrationMix(policy, info, hp.demo_worlds)
     if hp.action_repeat > 1:
         flying = HeldCommands(flying, hp.action_repeat)
+    if hp.shield_margin_m > 0:   # outermost: every tick's command is shielded, held or not
+        flying = RadarShield(flying, hp.shield_margin_m, info.v_min)
     return flying
 
 

@@ -101,6 +101,11 @@ class Hyperparameters:
     bc_q_filter: bool = False
     """Keep the behaviour-cloning term only on demonstration samples where the critic values
     the demonstrated action above the actor's (the Q-filter of Nair et al. 2018)."""
+    shield_margin_m: float = 0.0
+    """Radar shield (``agents.policies.shield``): the agent turns any heading that would enter
+    a radar's range plus this margin within the shield's look-ahead onto the closest clear
+    heading, in training and evaluation alike; the trainer stores the applied command, so
+    the learner learns from what was flown. 0: off (the actors' commands go out unchanged)."""
 
     def __post_init__(self) -> None:
         check_algo(self.algo)
@@ -125,6 +130,8 @@ class Hyperparameters:
         if self.demo_worlds < 0 or self.bc_weight < 0:
             raise ValueError(f"demo_worlds and bc_weight must be >= 0, got "
                              f"{self.demo_worlds} and {self.bc_weight}")
+        if not self.shield_margin_m >= 0:
+            raise ValueError(f"shield_margin_m must be >= 0, got {self.shield_margin_m}")
         if (self.bc_weight > 0 or self.bc_q_filter) and self.demo_worlds == 0:
             raise ValueError("bc_weight and bc_q_filter learn from demonstrations: "
                              "set demo_worlds >= 1 too")
@@ -162,7 +169,7 @@ class Hyperparameters:
         return cls(**clean)
 
 
-OPTIONAL_FIELDS = ("action_repeat", "demo_worlds", "bc_weight", "bc_q_filter")
+OPTIONAL_FIELDS = ("action_repeat", "demo_worlds", "bc_weight", "bc_q_filter", "shield_margin_m")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Hyperparameters)}
 

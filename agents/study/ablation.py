@@ -60,12 +60,15 @@ VARIANTS = (
             "(`wargame-route.toml`)", scenario_file=ROUTE),
     Variant("avoid", "nodist, a detection step costs 5, radars repel from 500 m beyond their "
             "range (`wargame-avoid.toml`)", scenario_file=AVOID),
+    Variant("shield", "headings shielded from the radars' range + 250 m "
+            "(`shield_margin_m=250`, agents/policies/shield.py)", ("shield_margin_m=250",)),
 )
 """The screening rows, in the order of the table."""
 
-FULL = ("demo4-bc1", "route", "avoid")
+FULL = ("demo4-bc1", "route", "avoid", "shield")
 """The variants trained on the full budget with 3 seeds: ``demo4-bc1`` had the most arrivals
-in the first screening; ``route`` came after it (docs/training.md, Fifth round)."""
+in the first screening; ``route``, ``avoid`` and ``shield`` came after it (docs/training.md,
+Fifth round)."""
 
 SCREEN_MINUTES = 6.0
 """Budget of each screening row."""

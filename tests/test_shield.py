@@ -1,0 +1,78 @@
+"""The radar shield: clear headings pass, blocked ones turn to the closest clear one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from acs_bridge.local import LocalBackend
+from agents.learn.hparams import Hyperparameters
+from agents.policies.learned import LearnedPolicy
+from agents.policies.shield import RadarShield, shield_headings
+from agents.study.metrics import EpisodeTracker, summarise
+from sim_server.config import load_scenario
+from sim_server.engine import AcsEngine
+
+SHIPPED_3 = "policies/wargame3-maddpg/policy.pt"
+RADAR = np.array([[[0.0, 0.0]]])
+RADIUS = np.array([[1750.0]])
+
+
+def heading(deg: float) -> np.ndarray:
+    return np.array([[[np.cos(np.radians(deg)), np.sin(np.radians(deg))]]])
+
+
+def clear_of_the_disc(pos: np.ndarray, h: np.ndarray, reach: float) -> bool:
+    points = pos[0, 0] + np.linspace(0, reach, 200)[:, None] * h[0, 0]
+    return bool((np.linalg.norm(points, axis=-1) > RADIUS[0, 0]).all())
+
+
+def test_a_clear_heading_passes_unchanged() -> None:
+    pos, h = np.array([[[-3000.0, 2000.0]]]), heading(0.0)
+    assert np.array_equal(shield_headings(pos, h, h, RADAR, RADIUS), h)
+
+
+def test_a_heading_into_a_radar_turns_to_a_tangent_that_clears_it() -> None:
+    pos, h = np.array([[[-2500.0, 0.0]]]), heading(0.0)   # straight at it, 750 m from the disc
+    safe = shield_headings(pos, h, h, RADAR, RADIUS)
+    assert not clear_of_the_disc(pos, h, 900.0) and clear_of_the_disc(pos, safe, 5000.0)
+    assert 30.0 < abs(np.degrees(np.arctan2(safe[0, 0, 1], safe[0, 0, 0]))) < 60.0
+
+
+def test_the_side_follows_the_current_turn() -> None:
+    pos, h = np.array([[[-2500.0, 0.0]]]), heading(0.0)
+    for own, sign in ((heading(20.0), 1), (heading(-20.0), -1)):
+        safe = shield_headings(pos, h, own, RADAR, RADIUS)
+        assert np.sign(safe[0, 0, 1]) == sign
+
+
+def test_inside_a_disc_the_heading_leads_out() -> None:
+    pos, h = np.array([[[-1600.0, 0.0]]]), heading(0.0)   # inside the margin, facing in
+    safe = shield_headings(pos, h, h, RADAR, RADIUS)
+    assert np.dot(safe[0, 0], -pos[0, 0]) < 0             # away from the centre
+
+
+def test_the_shield_keeps_the_shipped_policy_out_of_more_radars() -> None:
+    backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=3), n_worlds=16))
+    policy = LearnedPolicy.from_checkpoint(SHIPPED_3, backend.info.engine)
+    reports = []
+    for flying in (policy, RadarShield(policy, 250.0, backend.info.engine.v_min)):
+        tracker = EpisodeTracker(backend.info.engine.n_targets)
+        frame = backend.reset(seed=12345)
+        tracker.add(frame)
+        while len(tracker.records) < 32:
+            frame = backend.step(*flying.act_frame(frame))
+            tracker.add(frame)
+        reports.append(summarise(tracker.records[:32]))
+    plain, shielded = reports
+    assert shielded["detections_per_episode"] < 0.5 * plain["detections_per_episode"]
+    assert shielded["success_rate"] > plain["success_rate"]
+
+
+def test_the_margin_is_a_checked_optional_hyperparameter() -> None:
+    assert "shield_margin_m" not in Hyperparameters().to_dict()
+    assert Hyperparameters(shield_margin_m=250.0).to_dict()["shield_margin_m"] == 250.0
+    with pytest.raises(ValueError, match="shield_margin_m"):
+        Hyperparameters(shield_margin_m=-1.0)
+    with pytest.raises(ValueError, match="margin"):
+        RadarShield(object(), 0.0, 12.0)
