@@ -15,7 +15,7 @@ fi
 export PIP_DISABLE_PIP_VERSION_CHECK=1
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -c constraints.txt "torch==2.13.0"
-.venv/bin/python -m pip install --quiet -c constraints.txt -e ".[dev,bench]"
+.venv/bin/python -m pip install --quiet -c constraints.txt -e ".[dev,bench,bluesky]"
 # acs-dis's opendis pins numpy<2 in its metadata but runs on numpy 2 (docs/dis.md): no deps.
 .venv/bin/python -m pip install --quiet --no-deps "opendis==1.0"
 # Rerun's analytics are off for everything started from this checkout.

@@ -31,6 +31,7 @@ from sim_server.engines import (
     deprecation_note,
     make_engine,
 )
+from sim_server.kernels import KERNELS, numba_available
 from sim_server.tuning import LARGE_BATCH_UAVS, keep_freed_memory
 
 log = logging.getLogger("acs.server")
@@ -68,6 +69,17 @@ def assignment(text: str) -> tuple[str, tuple[str, ...]]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def log_kernel(engine: object) -> None:
+    """Log (one line) the engine's kernel; for numba, its compile or cache-load time."""
+    kernel = getattr(engine, "kernel", None)
+    if kernel == "numba":
+        from sim_server.kernels.step import warm_up
+
+        log.info("kernel numba: %s", warm_up().line())
+    elif kernel == "numpy":
+        log.info("kernel numpy%s", "" if numba_available() else " (numba is not installed)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-server``."""
     p = argparse.ArgumentParser(prog="acs-server", description=__doc__.splitlines()[0],
@@ -82,6 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--agents", type=positive_int, default=None,
                    help="number of UAVs (and targets); default: the scenario's")
     p.add_argument("--worlds", type=positive_int, default=1, help="K worlds stepped together")
+    p.add_argument("--kernel", choices=("auto", *KERNELS), default="auto",
+                   help="how acs-like steps: numba (compiled), numpy (the reference; same "
+                   "results), auto: numba where installed")
     p.add_argument("--sim", default=os.environ.get("ACS_SIM", "default"),
                    help="simulation id, the <sim> of acs/<sim>/... (env ACS_SIM)")
     p.add_argument("--listen", default=None,
@@ -137,7 +152,9 @@ def main(argv: list[str] | None = None) -> int:
                                                   int(args.history_mb * 2**20)),
                             lease_s=args.lease, shared_control=args.shared_control,
                             assignment=merge_assignments(args.assign))
-        engine = make_engine(args.engine, args.scenario, args.agents, args.worlds)
+        engine = make_engine(args.engine, args.scenario, args.agents, args.worlds,
+                             kernel=None if args.kernel == "auto" else args.kernel)
+        log_kernel(engine)
         engine.reset(args.seed)  # a scenario whose layouts cannot be drawn fails here, clearly
         check_assignment(config.assignment, engine.info.agents)
     except (ScenarioError, ValueError, ImportError) as exc:

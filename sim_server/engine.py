@@ -19,6 +19,7 @@ from sim_server.config import Scenario
 from sim_server.dynamics import FlightModel, KinematicFlight
 from sim_server.families import load_family
 from sim_server.families.contract import RewardTerms, Snapshot
+from sim_server.kernels import resolve_kernel
 from sim_server.movement import KinematicMovement, Movement
 from sim_server.rewards import nearest_unfound, outside_area, radar_proximity
 from sim_server.route_field import RouteField
@@ -38,13 +39,19 @@ class AcsEngine(Engine):
     """The ACS-like engine over ``n_worlds`` copies of one scenario.
 
     ``movement`` flies the UAVs (default: :class:`KinematicMovement` of ``flight``, by default
-    the scenario's :class:`KinematicFlight`); it is told of every world reset.
+    the scenario's :class:`KinematicFlight`); it is told of every world reset. ``kernel``
+    computes the step: ``"numpy"`` (this module, the reference) or ``"numba"`` (compiled,
+    the same bits: :mod:`sim_server.kernels`); None: numba where it is installed and covers
+    the scenario.
     """
 
     def __init__(self, scenario: Scenario, n_worlds: int = 1,
-                 flight: FlightModel | None = None, movement: Movement | None = None) -> None:
+                 flight: FlightModel | None = None, movement: Movement | None = None,
+                 kernel: str | None = None) -> None:
         if n_worlds < 1:
             raise ValueError(f"n_worlds must be at least 1, got {n_worlds}")
+        self.kernel = resolve_kernel(kernel, scenario)
+        """The kernel computing the step, a name of ``sim_server.kernels.KERNELS``."""
         u = scenario.uav
         self.scenario = scenario
         self.movement = movement or KinematicMovement(
@@ -89,6 +96,11 @@ class AcsEngine(Engine):
                 "family": {"name": scenario.family.name, **vars(scenario.family.options)},
                 "autoreset": "next-step",
             })
+        self._compiled = None
+        if self.kernel == "numba":
+            from sim_server.kernels.step import CompiledStep
+
+            self._compiled = CompiledStep(self)
 
     def reset(self, seed: int | None) -> StepResult:
         """Reseed and reset all worlds; rewards are 0 and nothing is flagged."""
@@ -116,7 +128,10 @@ class AcsEngine(Engine):
         The trigonometry of the new headings and the relative positions of all entities are
         computed once and shared by the position update, sensing, rewards, observations and
         truth; when no world resets, the per-world masking is skipped (it would be a no-op).
+        With the numba kernel, :class:`~sim_server.kernels.step.CompiledStep` steps instead.
         """
+        if self._compiled is not None:
+            return self._compiled.step(velocity, direction)
         w, s = self.worlds, self.scenario
         resetting = w.done.copy()
         any_reset = bool(resetting.any())

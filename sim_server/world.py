@@ -22,7 +22,7 @@ from acs_bridge.engine import (
 )
 from acs_bridge.geodesy import LocalFrame, ecef_to_lla
 from sim_server.config import Scenario
-from sim_server.layout import generate_layout
+from sim_server.layout import Layout, generate_layout
 from sim_server.sensors import fold
 from sim_server.tuning import LARGE_BATCH_UAVS
 
@@ -73,6 +73,9 @@ class BatchedWorlds:
         self.target_truth = {"enu": np.zeros((k, t, 3)), "lla": np.zeros((k, t, 3)),
                              "ecef": np.zeros((k, t, 3))}
         self.rngs: list[np.random.Generator] = []
+        self.generate_layout: Callable[[Scenario, np.random.Generator], Layout] = generate_layout
+        """Draws one world's layout (:func:`sim_server.layout.generate_layout`, or its
+        compiled twin ``sim_server.kernels.layout.generate_layout``: the same layouts)."""
         self.on_reset: list[Callable[[BatchedWorlds, np.ndarray], None]] = []
         """Called as ``hook(self, worlds)`` after :meth:`reset_worlds` drew new layouts."""
 
@@ -110,7 +113,7 @@ class BatchedWorlds:
 
         Writes the radars' and targets' ENU truth; :meth:`reset_worlds` adds ECEF and lla.
         """
-        layout = generate_layout(self.scenario, self.rngs[w])
+        layout = self.generate_layout(self.scenario, self.rngs[w])
         self.pos[w] = layout.uav_xy
         self.heading[w] = layout.uav_heading
         self.speed[w] = self.scenario.uav.v_initial

@@ -12,6 +12,7 @@ says which engine to serve it on.
 from __future__ import annotations
 
 import importlib
+import inspect
 import warnings
 
 from acs_bridge.engine import Engine
@@ -51,10 +52,19 @@ def canonical_name(name: str) -> str:
     return DEPRECATED_NAMES[name]
 
 
-def make_engine(name: str, scenario: str, agents: int | None, worlds: int) -> Engine:
-    """Build engine ``name`` on ``scenario`` with ``agents`` UAVs and ``worlds`` worlds."""
+def make_engine(name: str, scenario: str, agents: int | None, worlds: int,
+                kernel: str | None = None) -> Engine:
+    """Build engine ``name`` on ``scenario`` with ``agents`` UAVs and ``worlds`` worlds.
+
+    ``kernel`` (``sim_server.kernels.KERNELS``; None: the engine's default) is passed on to
+    engines whose ``make_engine`` takes it (the built-in one); others raise ``ValueError``.
+    """
     name = canonical_name(name)
     if name not in ENGINES:
         raise UnknownEngineError(f"unknown engine {name!r}; known: {sorted(ENGINES)}")
     module = importlib.import_module(ENGINES[name])
-    return module.make_engine(scenario, agents, worlds)
+    if kernel is None:
+        return module.make_engine(scenario, agents, worlds)
+    if "kernel" not in inspect.signature(module.make_engine).parameters:
+        raise ValueError(f"engine {name!r} has no kernel choice (--kernel is for acs-like)")
+    return module.make_engine(scenario, agents, worlds, kernel=kernel)
