@@ -1,8 +1,8 @@
 """Child processes, one way: start, wait for a line, stop (launchers, ``acs-up``, bench, tests).
 
-- :func:`start` is ``subprocess.Popen`` with unbuffered Python output and, on Linux, a parent-
-  death signal: a child gets SIGTERM when the process that started it dies, even by SIGKILL,
-  so a killed launcher leaves no orphan behind.
+- :func:`start` (:func:`acs_bridge.child.start`) is ``subprocess.Popen`` with unbuffered
+  Python output and, on Linux, a parent-death signal: a child gets SIGTERM when the process
+  that started it dies, even by SIGKILL, so a killed launcher leaves no orphan behind.
 - :func:`module` is the command line of ``python -m MODULE ...`` with this interpreter.
 - :func:`wait_for_line` reads a child's stdout until an awaited line (launchers wait on the
   line a child prints when it is ready), with a deadline.
@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import queue
 import signal
@@ -26,6 +25,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from acs_bridge.child import start
 from acs_bridge.wake_queue import WakeQueue
 
 STOP_GRACE_S = 10.0
@@ -34,26 +34,9 @@ STOP_GRACE_S = 10.0
 LINE_DEADLINE_S = 30.0
 """Default deadline of :meth:`Child.wait_line`."""
 
-_PR_SET_PDEATHSIG = 1   # linux/prctl.h
-
-
 def module(name: str, *args: str) -> list[str]:
     """Command line running ``python -m name args`` with this interpreter."""
     return [sys.executable, "-m", name, *args]
-
-
-def _die_with_parent() -> None:
-    """In the child, before exec: ask the kernel for SIGTERM when the parent dies."""
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
-def start(argv: Sequence[str], **popen: Any) -> subprocess.Popen:
-    """Start ``argv`` (keyword arguments as for ``Popen``) with ``PYTHONUNBUFFERED=1`` in its
-    environment; the child is sent SIGTERM if this process dies (Linux)."""
-    env = dict(popen.pop("env", None) or os.environ, PYTHONUNBUFFERED="1")
-    hook = _die_with_parent if sys.platform.startswith("linux") else None
-    return subprocess.Popen(list(argv), env=env, preexec_fn=hook, **popen)
 
 
 def _matcher(wanted: str | Callable[[str], bool]) -> Callable[[str], bool]:

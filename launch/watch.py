@@ -94,3 +94,24 @@ def failed_exits(children: Mapping[str, subprocess.Popen]) -> list[ChildExit]:
     """The children that have exited with a non-zero status (or were killed)."""
     return [ChildExit(name, proc.returncode) for name, proc in children.items()
             if proc.returncode not in (None, 0)]
+
+
+SERVER_START_S = 180.0
+"""How long a launcher waits for its server to answer ``info``: an engine in a process of its
+own (BlueSky) takes 6-25 s to start, longer than a client's 10 s connect timeout."""
+
+
+def wait_until_serving(server: subprocess.Popen, health: list[str],
+                       timeout_s: float = SERVER_START_S) -> None:
+    """Run the ``health`` command (``python -m acs_bridge.health ...``) until it passes;
+    raise :class:`ChildFailedError` if the server exits first, ``TimeoutError`` after
+    ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if server.poll() is not None:
+            raise ChildFailedError(f"{ChildExit('server', server.returncode)} before it served")
+        if subprocess.run(health, capture_output=True).returncode == 0:
+            return
+        if time.monotonic() >= deadline:
+            raise TimeoutError(f"the server did not answer within {timeout_s:g}s")
+        time.sleep(POLL_S * 5)

@@ -13,6 +13,7 @@ import json
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +69,8 @@ class Case:
     """Steps of the trajectories (few for slow engines)."""
     short: Callable[[Path, int], str]
     """A scenario of this engine whose episodes last the given number of steps."""
+    needs: str | None = None
+    """An optional distribution the engine needs: the case is skipped, saying so, without it."""
 
 
 CASES = [
@@ -75,13 +78,22 @@ CASES = [
     Case("acs-like", "wargame_po", 3, 2, 8, builtin_with("wargame_po")),
     Case("mpe", "simple_spread", 3, 2, 8, lambda _, n: f"simple_spread:max_cycles={n}"),
     Case("jsbsim", "wargame", 3, 2, 3, wargame_with),
+    # BlueSky in its own process (docs/engines.md): nothing relaxed; it flies on a sphere, which
+    # no check here depends on (tests/test_bluesky_engine.py bounds that difference)
+    Case("bluesky", "wargame", 3, 2, 3, wargame_with, needs="bluesky-simulator"),
 ]
 assert {c.engine for c in CASES} == set(ENGINES), "every engine must be in the suite"
 
 
 @pytest.fixture(scope="module", params=CASES, ids=lambda c: f"{c.engine}-{c.scenario}")
 def case(request: pytest.FixtureRequest) -> Case:
-    """The engine case under test."""
+    """The engine case under test (skipped when a distribution it needs is missing)."""
+    needs = request.param.needs
+    if needs is not None:
+        try:
+            metadata.version(needs)
+        except metadata.PackageNotFoundError:
+            pytest.skip(f"engine {request.param.engine} needs {needs}, which is not installed")
     return request.param
 
 

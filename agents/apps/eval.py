@@ -30,7 +30,7 @@ from agents.apps.evaluator import READY_LINE
 from agents.learn.checkpoint import CheckpointError, load_checkpoint, sidecar_path
 from launch.output import say
 from launch.procs import module, start, stop_all, wait_for_line
-from launch.watch import SERVER_IDLE_EXIT_S, ChildFailedError, wait_for
+from launch.watch import SERVER_IDLE_EXIT_S, ChildFailedError, wait_for, wait_until_serving
 
 SIM = "eval"
 
@@ -44,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", type=Path, default=None, help="write the report here")
     p.add_argument("--worlds", type=int, default=8, help="K batched worlds")
     p.add_argument("--engine", default=None,
-                   help="acs-server --engine (acs-like, mpe, jsbsim); default: the "
+                   help="acs-server --engine (acs-like, mpe, jsbsim, bluesky); default: the "
                    "checkpoint's")
     p.add_argument("--scenario", default=None, help="default: the checkpoint's")
     p.add_argument("--agents", type=int, default=None, help="default: the checkpoint's")
@@ -102,18 +102,21 @@ def main(argv: list[str] | None = None) -> int:
         "agent": module(
             "agents.apps.agent", str(args.checkpoint), *common, "--log-level", "WARNING",
             *(["--clamp-speed"] if args.clamp_speed else [])),
+        "health": module("acs_bridge.health", *common, "--timeout", "3"),
     }
     return run(commands, report)
 
 
 def run(commands: dict[str, list[str]], report: Path) -> int:
-    """Start the server, the evaluator and the agent; watch all three until the evaluator is
-    done or another one dies; the exit status. The report is kept only on success (and on
+    """Start the server and wait until it answers (``commands["health"]``), then the
+    evaluator and the agent; watch all three until the evaluator is done or another one
+    dies; the exit status. The report is kept only on success (and on
     Ctrl-C, where the evaluator's report says whether it is ``complete``)."""
     procs: dict[str, subprocess.Popen] = {}
     failed, interrupted = True, False
     try:
         procs["server"] = start(commands["server"])
+        wait_until_serving(procs["server"], commands["health"])   # BlueSky takes 6-25 s
         evaluator = procs["evaluator"] = start(commands["evaluator"], stdout=subprocess.PIPE,
                                                text=True)
         wait_for_line(evaluator, READY_LINE, timeout_s=60)

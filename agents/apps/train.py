@@ -60,7 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", choices=learner_names(), default="mardpg",
                    help="learner (agents.learn.registry)")
     p.add_argument("--engine", default="acs-like",
-                   help="engine of the server (acs-server --engine: acs-like, mpe, jsbsim)")
+                   help="engine of the server (acs-server --engine: acs-like, mpe, jsbsim, "
+                   "bluesky)")
     p.add_argument("--scenario", default="wargame", help="built-in name or TOML file")
     p.add_argument("--agents", type=int, default=3)
     p.add_argument("--worlds", type=int, default=16, help="K batched worlds")

@@ -162,27 +162,48 @@ def goal_lines(records: list[RunRecord]) -> list[str]:
     return lines
 
 
+ENGINE_TITLES = {"jsbsim": "JSBSim", "bluesky": "BlueSky"}
+"""How the transfer section names an engine (its ``--engine`` name otherwise)."""
+ENGINE_SPEEDS = {
+    "jsbsim": "the J3 Cub flies no slower than 22 m/s",
+    "bluesky": "BlueSky's EC135 rotorcraft flies the wargame's whole 12-35 m/s, so nothing "
+               "is clipped there",
+}
+"""What ``--clamp-speed`` does on each engine, for the transfer section."""
+
+
 def transfer_section(records: list[RunRecord]) -> list[str]:
-    """Policies trained on the built-in engine, evaluated on another engine, beside their
-    built-in score (records whose ``run.json`` names an ``engine`` and the ``source`` run)."""
+    """Policies trained on the built-in engine, evaluated on other engines, beside their
+    built-in score (records whose ``run.json`` names an ``engine`` and the ``source`` run):
+    one built-in row per source, then a row per engine."""
     by_name = {r.name: r for r in records}
     moved = [r for r in records if r.run.get("engine", "acs") != "acs"]
     if not moved:
         return []
-    lines = [HEADER]
-    for record in moved:
-        source = by_name.get(record.run.get("source", ""))
-        if source is not None:
+    lines, shown = [HEADER], set()
+    for record in sorted(moved, key=lambda r: (r.run.get("source", ""), r.name)):
+        source_name = record.run.get("source", "?")
+        source = by_name.get(source_name)
+        if source is not None and source_name not in shown:
+            shown.add(source_name)
             lines.append(_row(f"{source.name} on the built-in engine", source))
-        lines.append(_row(f"{record.run.get('source', '?')} on the {record.run['engine']} "
-                          "engine", record))
-    notes = [f"- `{r.name}`: 1000 episodes took {r.run['eval_wall_s'] / 60:.0f} minutes "
-             "of wall-clock." for r in moved if "eval_wall_s" in r.run]
-    return ["## Transfer: trained on the built-in engine, flown by JSBSim",
+        lines.append(_row(f"{source_name} on the {record.run['engine']} engine", record))
+    engines = list(dict.fromkeys(r.run["engine"] for r in moved))
+    titles = [ENGINE_TITLES.get(e, e) for e in engines]
+    speeds = "; ".join(ENGINE_SPEEDS[e] for e in engines if e in ENGINE_SPEEDS)
+    notes = []
+    for r in moved:
+        took = ("1000 episodes took "
+                f"{r.run['eval_wall_s'] / 60:.0f} minutes of wall-clock"
+                if "eval_wall_s" in r.run else "")
+        how = r.run.get("eval_environment", "")
+        if took or how:
+            notes.append(f"- `{r.name}`: " + "; ".join(x for x in (took, how) if x) + ".")
+    return [f"## Transfer: trained on the built-in engine, flown by {' and '.join(titles)}",
             "Same scenario, layouts and evaluation; only the flight model differs "
-            "(docs/engines.md, The jsbsim engine). Flown with `--clamp-speed`: the policy's "
-            "speeds keep their trained meaning and are clipped into the engine's range (the "
-            "J3 Cub flies no slower than 22 m/s).", "\n".join(lines), *notes]
+            f"(docs/engines.md, the {', '.join(engines)} engine sections). Flown with "
+            "`--clamp-speed`: the policy's speeds keep their trained meaning and are clipped "
+            f"into the engine's range ({speeds}).", "\n".join(lines), *notes]
 
 
 MIN_EPISODES = 30

@@ -21,6 +21,7 @@ ENGINES: dict[str, str] = {
     "acs-like": "sim_server.engines.builtin",
     "mpe": "sim_server.engines.mpe_engine",
     "jsbsim": "sim_server.engines.jsbsim_engine",
+    "bluesky": "sim_server.engines.bluesky_engine",
 }
 """Engine name (its ``info.engine``) -> module holding its ``make_engine``."""
 
