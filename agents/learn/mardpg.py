@@ -76,25 +76,53 @@ class MARDPG(ActorCriticLearner):
 
     def update(self, batch: SequenceBatch) -> dict[str, float]:
         """One update on B windows of W steps (losses only on ``batch.loss_mask``); returns
-        ``critic_loss``/``actor_loss``, mean and per agent."""
+        ``critic_loss``/``actor_loss``, mean and per agent.
+
+        The LSTMs unroll over whole windows (burn-in included, with gradient), but the
+        actors' heads and every critic only see the steps that carry a loss (about
+        ``batch_size`` of the B * W; see :func:`loss_steps`): the burn-in and padding steps
+        a masked mean over all B * W would weigh by zero are left out rather than computed.
+        """
         obs, next_obs = self._tensor(batch.obs), self._tensor(batch.next_obs)   # (B, W, N, D)
-        b, w = obs.shape[:2]
         h0, h0_next = self._tensor(batch.hidden), self._tensor(batch.next_hidden)
+        window, step, weights = loss_steps(batch.loss_mask)
+        window, step = window.to(self.device), step.to(self.device)
+        mask = None if weights is None else self._tensor(weights)
         with torch.no_grad():
-            next_actions = canonical(torch.stack(
-                [a(next_obs[:, :, i], unpack_state(h0_next[:, i]))[0]
-                 for i, a in enumerate(self.target_actors)], dim=2))
+            next_pre = [a.head(a.features(next_obs[:, :, i], unpack_state(h0_next[:, i]))[0]
+                               [window, step])
+                        for i, a in enumerate(self.target_actors)]
+            next_actions = canonical(torch.tanh(torch.stack(next_pre, dim=1)))   # (M, N, A)
 
         def policy_pre(i: int) -> torch.Tensor:
-            pre, _ = self.actors[i].preactivation(obs[:, :, i], unpack_state(h0[:, i]))
-            return pre.reshape(b * w, ACTION_SIZE)
+            actor = self.actors[i]
+            features, _ = actor.features(obs[:, :, i], unpack_state(h0[:, i]))
+            return actor.head(features[window, step])
 
-        flat = (b * w, self.n_agents)
+        def rows(array: np.ndarray) -> torch.Tensor:
+            return self._tensor(array)[window, step]
+
         return self._update_agents(
-            obs.reshape(*flat, self.obs_size), self._tensor(batch.actions).reshape(*flat, -1),
-            self._tensor(batch.rewards).reshape(flat), next_obs.reshape(*flat, self.obs_size),
-            self._tensor(batch.terminated).reshape(-1), next_actions.reshape(*flat, -1),
-            self._tensor(batch.loss_mask).reshape(-1), policy_pre)
+            obs[window, step], rows(batch.actions), rows(batch.rewards), next_obs[window, step],
+            rows(batch.terminated), next_actions, mask, policy_pre)
+
+
+def loss_steps(loss_mask: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, np.ndarray | None]:
+    """The (window, step) indices of the M positions of a (B, W) ``loss_mask`` that carry a
+    loss, and their weights (``None`` when all are 1, the mask of a
+    :class:`~agents.learn.replay.SequenceBatch`).
+
+    A mean over these M steps (weighted, if weights are given) is the masked mean over all
+    B * W, the left-out steps having weight 0. A mask without any loss keeps every step,
+    with its zero weights, so such an update is what the masked mean over all B * W gives.
+    """
+    flat = np.asarray(loss_mask, np.float32).reshape(-1)
+    kept = np.flatnonzero(flat)
+    if kept.size == 0:
+        kept = np.arange(flat.size)
+    weights = None if bool(np.all(flat[kept] == 1.0)) else flat[kept]
+    window, step = np.divmod(kept, np.shape(loss_mask)[1])
+    return torch.from_numpy(window), torch.from_numpy(step), weights
 
 
 UNSUPPORTED = {"action_repeat": 1, "bc_weight": 0.0, "bc_q_filter": False}

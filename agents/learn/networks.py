@@ -75,7 +75,7 @@ class RecurrentActor(nn.Module):
         self.action_size = action_size
         self.lstm_hidden = lstm_hidden
         self.inp = nn.Sequential(nn.Linear(obs_size, hidden), nn.ReLU())
-        self.lstm = nn.LSTM(hidden, lstm_hidden, batch_first=True)
+        self.lstm = nn.LSTM(hidden, lstm_hidden)   # time-major: see features
         self.head = _mlp(lstm_hidden, hidden, action_size)
 
     def initial_state(self, batch: int) -> LSTMState:
@@ -84,14 +84,26 @@ class RecurrentActor(nn.Module):
         zeros = torch.zeros(1, batch, self.lstm_hidden, dtype=p.dtype, device=p.device)
         return zeros, zeros.clone()
 
-    def preactivation(self, obs_seq: torch.Tensor,
-                      hidden: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState]:
-        """(B, T, D) sequences -> (B, T, A) outputs before the tanh, and the final state."""
+    def features(self, obs_seq: torch.Tensor,
+                 hidden: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState]:
+        """(B, T, D) sequences -> the (B, T, lstm_hidden) LSTM outputs, and the final state;
+        ``head`` of them is :meth:`preactivation` (a caller that needs the outputs of only
+        some steps applies ``head`` to those alone, as fast-MARDPG's update does).
+
+        The LSTM runs time-major, (T, B, ...), the layout its CPU kernel works in, rather
+        than transposing batch-major tensors around it (measurably cheaper in training); the
+        outputs come back as a (B, T, H) view."""
         if obs_seq.dim() != 3:
             raise ValueError(f"obs_seq must be (B, T, D), got {tuple(obs_seq.shape)}")
         if hidden is None:
             hidden = self.initial_state(obs_seq.shape[0])
-        features, hidden = self.lstm(self.inp(obs_seq), hidden)
+        features, hidden = self.lstm(self.inp(obs_seq.transpose(0, 1)), hidden)
+        return features.transpose(0, 1), hidden
+
+    def preactivation(self, obs_seq: torch.Tensor,
+                      hidden: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState]:
+        """(B, T, D) sequences -> (B, T, A) outputs before the tanh, and the final state."""
+        features, hidden = self.features(obs_seq, hidden)
         return self.head(features), hidden
 
     def forward(self, obs_seq: torch.Tensor,
