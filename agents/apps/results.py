@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only these runs (names as in results/, e.g. wargame3-mardpg-s0)")
     p.add_argument("--ablation", action="store_true",
                    help="issue 13's ablation rows and full runs (agents.study.ablation) "
-                   "instead of Table 1; nothing is shipped")
+                   "instead of Table 1 (the best full run of any kind is shipped)")
     p.add_argument("--render-only", action="store_true",
                    help="train nothing: rewrite docs/results.md from results/")
     p.add_argument("--jobs", type=int, default=2,
@@ -183,7 +183,9 @@ def main(argv: list[str] | None = None) -> int:
         except RuntimeError as exc:
             print(f"acs-results: error: {exc}", file=sys.stderr)
             return 1
-        shipped = {} if args.ablation else ship_best(default_runs(), args.results)
+        candidates = default_runs() + [r for r in ablation_runs()
+                                       if r.variant.endswith("-full")]
+        shipped = ship_best(candidates, args.results)
         for group, name in shipped.items():
             print(f"shipped {name} as policies/{group}/policy.pt")
         source = shipped.get(best_group(TRANSFER_TASK, POLICIES_DIR) or "")

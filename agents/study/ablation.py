@@ -5,8 +5,9 @@ settings (:data:`~agents.study.reproduce.TRAIN_SETTINGS`) plus the ``--set`` ite
 :class:`Variant`, trained on the same wall-clock budget; ``acs-results --ablation`` runs and
 records the missing ones (``results/<scenario><N>-maddpg-<variant>-s<seed>/``), and
 :func:`ablation_section` renders their table. Variant records are kept out of the Table-1
-sections and are never shipped (:func:`~agents.study.reproduce.ship_best` sees only
-:func:`~agents.study.reproduce.default_runs`).
+sections; the full runs compete with Table 1's for shipping
+(:func:`~agents.study.reproduce.ship_best`: the best success rate of each task is flown by
+the main job).
 """
 
 from __future__ import annotations

@@ -228,14 +228,19 @@ def ship_best(runs: list[Run], results: Path = RESULTS_DIR,
               policies: Path = POLICIES_DIR) -> dict[str, str]:
     """Copy the best evaluated checkpoint of every group to ``policies/<group>/``, and name
     the best group of each scenario and agent count in ``policies/best.json`` (what
-    ``acs-demo`` flies), so no checkpoint is stored twice.
+    ``acs-demo``, ``acs-agent --shipped`` and the compose agent fly), so no checkpoint is
+    stored twice.
 
-    Best: most arrivals per episode, then fewest steps. Returns group -> shipped run name.
-    Groups whose checkpoints are not on this machine keep what ``policies/`` holds.
+    Best: highest success rate (every target found, no UAV detected), then most arrivals per
+    episode, then fewest steps. A task's entry in ``best.json`` changes only to a group that
+    beats the one it names (judged on the evaluation of that group's ``origin.json`` run).
+    Returns group -> shipped run name. Groups whose checkpoints are not on this machine keep
+    what ``policies/`` holds.
     """
-    def score(run: Run) -> tuple[float, float]:
-        report = json.loads((results / run.name / "eval.json").read_text())
-        return report["arrivals_per_episode"], -report["steps_per_episode"]
+    def score(name: str) -> tuple[float, float, float]:
+        report = json.loads((results / name / "eval.json").read_text())
+        return (report.get("success_rate", 0.0), report["arrivals_per_episode"],
+                -report["steps_per_episode"])
 
     groups: dict[str, list[Run]] = {}
     for run in runs:
@@ -243,7 +248,7 @@ def ship_best(runs: list[Run], results: Path = RESULTS_DIR,
             groups.setdefault(run.group, []).append(run)
     shipped: dict[str, str] = {}
     for group, members in groups.items():
-        best = max(members, key=score)
+        best = max(members, key=lambda r: score(r.name))
         source = RUNS_DIR / best.name / "policy.pt"
         target = policies / group / "policy.pt"
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -253,9 +258,21 @@ def ship_best(runs: list[Run], results: Path = RESULTS_DIR,
         shipped[group] = best.name
     index_path = policies / "best.json"
     index = json.loads(index_path.read_text()) if index_path.exists() else {}
-    for run in sorted((next(r for r in runs if r.name == name) for name in shipped.values()),
-                      key=score):   # ascending, so the best of each task is written last
-        index[f"{run.scenario}{run.agents}"] = run.group
+    for name in shipped.values():
+        run = next(r for r in runs if r.name == name)
+        task = f"{run.scenario}{run.agents}"
+        current = _shipped_run(policies, index.get(task))
+        if current is None or not (results / current / "eval.json").exists() \
+                or score(name) > score(current):
+            index[task] = run.group
     if shipped:
         write_json_atomic(index_path, dict(sorted(index.items())))
     return shipped
+
+
+def _shipped_run(policies: Path, group: str | None) -> str | None:
+    """The run a shipped group's checkpoint came from (its ``origin.json``), if known."""
+    origin = policies / group / "origin.json" if group else None
+    if origin is None or not origin.exists():
+        return None
+    return json.loads(origin.read_text()).get("run")
