@@ -29,11 +29,13 @@ RUN set -eu; cd /tmp/pip; \
     else from="--index-url $TORCH_INDEX"; fi; \
     pip install $from --no-deps -c constraints.txt "torch==2.13.0"
 # Then the runtime section of constraints.txt: every package the image needs, pinned (so the
-# layers above depend on constraints.txt alone, not on pyproject.toml). Checked: CPU torch.
+# layers above depend on constraints.txt alone, not on pyproject.toml), and opendis for acs-dis
+# without its dependencies (its metadata pins numpy<2; docs/dis.md). Checked: CPU torch.
 RUN set -eu; cd /tmp/pip; \
     if [ "$PIP_OFFLINE" = 1 ]; then from="--no-index --find-links /tmp/pip"; else from=""; fi; \
     sed -n '/^# -- runtime/,/^# -- dev/{/^[A-Za-z0-9]/p}' constraints.txt > runtime.txt; \
     pip install $from -c constraints.txt -r runtime.txt; \
+    pip install $from --no-deps "opendis==1.0"; \
     python -c "import sys, torch; v = torch.version.cuda; \
 sys.exit(f'torch {torch.__version__} is a CUDA build ({v}); the image takes the CPU one' if v else 0)"
 
@@ -58,6 +60,6 @@ COPY policies policies
 # more at the first start).
 RUN pip install --no-index --no-deps --no-build-isolation . && pip check \
     && (python -m rerun analytics disable >/dev/null 2>&1 || true) \
-    && python -c "import acs_bridge.host, sim_server.cli, agents.apps.agent, agents.viz.cli" \
+    && python -c "import acs_bridge.host, sim_server.cli, agents.apps.agent, agents.viz.cli, opendis" \
     && python -c "from sim_server.kernels.step import warm_up; print(warm_up().line())"
 CMD ["acs-server", "--help"]

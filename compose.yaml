@@ -3,6 +3,7 @@
 #   docker compose up                   # main job: server, agent, evaluator, Rerun recorder
 #   docker compose --profile train up   # trains INSTEAD: server with K worlds, agent, trainer
 #   docker compose --profile eval up    # evaluates ${ACS_CHECKPOINT} (default runs/train)
+#   docker compose --profile main --profile dis up   # main job + its battle as DIS PDUs
 #
 # "Instead" works through .env, which sets COMPOSE_PROFILES=main: compose uses the profiles
 # given with --profile when there are any and COMPOSE_PROFILES only otherwise (compose-go
@@ -151,3 +152,16 @@ services:
         condition: service_healthy
       eval-evaluator:
         condition: service_started
+
+  # -- dis: the main job's battle as DIS Entity State PDUs (docs/dis.md) -------------------
+  # docker compose --profile main --profile dis up. Inside the container 127.0.0.1 is the
+  # container itself: point ACS_DIS_ADDRESS at the DIS receiver (a host, or a broadcast
+  # address with ACS_DIS_ARGS=--broadcast).
+  dis:
+    <<: *acs-service
+    profiles: [dis]
+    command: ["acs-dis", "--sim", "demo", "--address", "${ACS_DIS_ADDRESS:-127.0.0.1}",
+              "--port", "${ACS_DIS_PORT:-3000}", "--exercise", "${ACS_DIS_EXERCISE:-1}"]
+    depends_on:
+      server:
+        condition: service_healthy

@@ -226,7 +226,7 @@ TORCH="torch==$(sed -n 's/^torch==//p' constraints.txt)+cpu"
 sed -n '/^# -- runtime/,/^# -- dev/{/^[A-Za-z0-9]/p}' constraints.txt \
   | sed "s/^torch==.*/$TORCH/" >"$WORK/runtime.txt"
 grep -qx "$TORCH" "$WORK/runtime.txt" || fail "constraints.txt has no runtime section with torch"
-STAMP=$({ cat constraints.txt; echo "$TORCH $HOST_PY"; } | sha256sum | cut -c1-16)
+STAMP=$({ cat constraints.txt; echo "$TORCH $HOST_PY opendis==1.0"; } | sha256sum | cut -c1-16)
 T=$(clock)
 if [ "$(cat "$WHEELS/.stamp" 2>/dev/null)" = "$STAMP" ]; then
   WHEELS_NOTE=cached
@@ -237,6 +237,8 @@ else
 PIP_EXTRA_INDEX_URL=https://download.pytorch.org/whl/cpu" \
     logged wheelhouse 1200 "$PY" -m pip wheel --progress-bar off -w "$WORK/wheelhouse" \
     -c constraints.txt -r "$WORK/runtime.txt"
+  logged wheelhouse-opendis 300 "$PY" -m pip wheel --progress-bar off --no-deps \
+    -w "$WORK/wheelhouse" "opendis==1.0"
   WHEELS_NOTE="built in $(since "$T") s"
 fi
 [ "$WHEELS_NOTE" = cached ] || { rm -rf "$WHEELS"; mv "$WORK/wheelhouse" "$WHEELS"; }

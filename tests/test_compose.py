@@ -22,6 +22,7 @@ BIN = Path(sys.executable).parent
 MAIN = {"server", "agent", "evaluator", "visualiser"}
 TRAIN = {"train-server", "trainer", "train-agent"}
 EVAL = {"eval-server", "eval-agent", "eval-evaluator"}
+DIS = {"dis"}
 
 
 def _copy_project(workdir: Path) -> None:
@@ -36,7 +37,8 @@ def _copy_project(workdir: Path) -> None:
     (["eval"], {}, EVAL),
     (["train", "eval"], {}, TRAIN | EVAL),
     (None, {"COMPOSE_PROFILES": "train"}, TRAIN),        # the shell's value wins over .env
-    (["*"], {}, MAIN | TRAIN | EVAL),
+    (["main", "dis"], {}, MAIN | DIS),                   # the battle as DIS PDUs too
+    (["*"], {}, MAIN | TRAIN | EVAL | DIS),
 ])
 def test_profiles_select_services_as_docker_compose_does(
         profiles: list[str] | None, env: dict[str, str], expected: set[str],
