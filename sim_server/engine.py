@@ -133,14 +133,7 @@ class AcsEngine(Engine):
         if self._compiled is not None:
             return self._compiled.step(velocity, direction)
         w, s = self.worlds, self.scenario
-        resetting = w.done.copy()
-        any_reset = bool(resetting.any())
-        happened: list[Event] = []
-        if any_reset:
-            w.episode += resetting
-            worlds = np.flatnonzero(resetting)
-            w.reset_worlds(worlds)
-            happened.extend(events.reset(world, w.episode[world]) for world in worlds)
+        resetting, any_reset, happened = self.reset_ended()
         live = ~resetting
         vel = self.movement.move(w, live, any_reset, velocity, direction, s.episode.dt)
         w.episode_step += live
@@ -156,6 +149,20 @@ class AcsEngine(Engine):
                         for world in np.flatnonzero(w.done))
         return self._result(reward, terminated, truncated, resetting, happened, vel, geometry,
                             geodesy())
+
+    def reset_ended(self) -> tuple[np.ndarray, bool, list[Event]]:
+        """Start the next episode of every world that ended on the previous step (next-step
+        auto-reset): (K,) which worlds reset, whether any did, and their ``reset`` events."""
+        w = self.worlds
+        resetting = w.done.copy()
+        any_reset = bool(resetting.any())
+        happened: list[Event] = []
+        if any_reset:
+            w.episode += resetting
+            worlds = np.flatnonzero(resetting)
+            w.reset_worlds(worlds)
+            happened.extend(events.reset(world, w.episode[world]) for world in worlds)
+        return resetting, any_reset, happened
 
     def _geometry(self) -> Geometry:
         """Relative positions and squared distances of the current state."""

@@ -128,14 +128,7 @@ class CompiledStep:
         """What ``AcsEngine.step`` returns, from the kernels."""
         e = self.engine
         w, s = e.worlds, e.scenario
-        resetting = w.done.copy()
-        any_reset = bool(resetting.any())
-        happened: list[Event] = []
-        if any_reset:
-            w.episode += resetting
-            worlds = np.flatnonzero(resetting)
-            w.reset_worlds(worlds)
-            happened.extend(events.reset(world, w.episode[world]) for world in worlds)
+        resetting, any_reset, happened = e.reset_ended()
         live = ~resetting
         vel = self._move(live, any_reset, velocity, direction, s.episode.dt)
         geodesy = e.movement.geodesy(w)  # overlaps with sensing on large batches
