@@ -362,6 +362,9 @@ class Client(RunFollowing):
         """Raise the refusal of our command for ``sent_tick``; refusals of commands for other
         ticks (sent before a restart) are stale and skipped."""
         for error in self.errors():
+            if error["code"] == "engine_failed":   # the server exits: wait_frame sees it go
+                log.error("%s: the server's engine failed: %s", self.sim, error["reason"])
+                continue
             if error.get("agent") != self.agent or error.get("command_tick") not in (
                     None, sent_tick):
                 continue

@@ -168,7 +168,12 @@ class Host:
         """Reset, then serve until ``stop`` is set or ``max_ticks`` steps were taken."""
         stop = stop or threading.Event()
         cfg = self.config
-        self._publish(self.stepper.reset(cfg.seed))
+        try:
+            first = self.stepper.reset(cfg.seed)
+        except Exception as exc:
+            self._engine_failed(exc)
+            raise
+        self._publish(first)
         # announced only now: a client that sees the token finds frame 0 on `latest`
         self._token = self._session.liveliness().declare_token(keys.alive(cfg.sim, self.run))
         period = 1.0 / cfg.rate_hz
@@ -207,7 +212,21 @@ class Host:
 
     def _step(self) -> None:
         self.steps += 1
-        self._publish(self.stepper.step_staged())
+        try:
+            frame = self.stepper.step_staged()
+        except Exception as exc:
+            self._engine_failed(exc)
+            raise
+        self._publish(frame)
+
+    def _engine_failed(self, exc: BaseException) -> None:
+        """Say on ``errors`` (code ``engine_failed``) and in the log that the engine raised,
+        before the exception ends :meth:`serve` (an engine in a process of its own can die)."""
+        reason = f"the engine failed: {type(exc).__name__}: {exc}"
+        log.error("tick %d: %s", self.stepper.tick, reason)
+        with contextlib.suppress(Exception):   # the report must not hide the failure
+            self._errors.put(error_message(self.config.sim, "engine_failed", reason, None,
+                                           self.stepper.tick))
 
     def _publish(self, frame: Frame) -> None:
         payload = frame.to_bytes()
@@ -273,6 +292,9 @@ class Host:
             self._refuse(error, agent=None, tick=None, kind=EventKind.REFUSED_RESET)
             query.reply_err(error_message(self.config.sim, error.code, error.reason, None, None))
             return
+        except Exception as exc:
+            self._engine_failed(exc)
+            raise
         self._commanded = False  # back to waiting for agents, as after start-up
         self._publish(frame)
         query.reply(keys.reset(self.config.sim), self._latest_bytes)

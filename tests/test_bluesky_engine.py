@@ -18,7 +18,9 @@ import numpy as np
 import pytest
 from pyproj import Geod
 
+from acs_bridge import keys
 from acs_bridge.client import Client
+from acs_bridge.messages import error_from_bytes
 from sim_server.config import load_scenario
 from sim_server.engines import make_engine
 
@@ -248,6 +250,10 @@ def test_acs_server_exits_non_zero_with_a_clear_error_when_bluesky_dies(
                           "WARNING"), stderr=subprocess.PIPE, text=True)
     try:
         with Client(sim="bsfault", connect=endpoint, agent="a", timeout_s=60.0) as client:
+            errors: list[dict] = []
+            watch = client.session.declare_subscriber(
+                keys.error("bsfault"), lambda s: errors.append(error_from_bytes(
+                    s.payload.to_bytes())))
             frame = client.reset(0)
             client.step(np.full((1, 2), 20.0), np.tile([1.0, 0.0, 0.0], (1, 2, 1)))
             children = Path(f"/proc/{server.pid}/task/{server.pid}/children").read_text()
@@ -255,6 +261,9 @@ def test_acs_server_exits_non_zero_with_a_clear_error_when_bluesky_dies(
                 os.killpg(bluesky, signal.SIGKILL)
             with pytest.raises(Exception):  # noqa: B017  (the server is gone: any error)
                 client.step(np.full((1, 2), 20.0), np.tile([1.0, 0.0, 0.0], (1, 2, 1)))
+            watch.undeclare()
+        failed = [e for e in errors if e["code"] == "engine_failed"]   # said on errors too
+        assert failed and "BlueskyError" in failed[0]["reason"] and failed[0]["agent"] is None
         code = server.wait(timeout=60)
         err = server.stderr.read()
         assert code != 0 and frame is not None
