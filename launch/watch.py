@@ -13,7 +13,7 @@ import signal
 import subprocess
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 POLL_S = 0.1
@@ -101,17 +101,17 @@ SERVER_START_S = 180.0
 own (BlueSky) takes 6-25 s to start, longer than a client's 10 s connect timeout."""
 
 
-def wait_until_serving(server: subprocess.Popen, health: list[str],
+def wait_until_serving(server: subprocess.Popen, serving: Callable[[], bool],
                        timeout_s: float = SERVER_START_S) -> None:
-    """Run the ``health`` command (``python -m acs_bridge.health ...``) until it passes;
-    raise :class:`ChildFailedError` if the server exits first, ``TimeoutError`` after
+    """Ask ``serving()`` (does the server answer ``info``?) until it says so; raise
+    :class:`ChildFailedError` if the server exits first, ``TimeoutError`` after
     ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while True:
         if server.poll() is not None:
             raise ChildFailedError(f"{ChildExit('server', server.returncode)} before it served")
-        if subprocess.run(health, capture_output=True).returncode == 0:
+        if serving():
             return
         if time.monotonic() >= deadline:
             raise TimeoutError(f"the server did not answer within {timeout_s:g}s")
-        time.sleep(POLL_S * 5)
+        time.sleep(POLL_S)

@@ -22,10 +22,12 @@ import argparse
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
-from acs_bridge.session import free_loopback_endpoint
-from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
+from acs_bridge.client import Client, GatewayTimeoutError
+from acs_bridge.session import RouterUnreachableError, free_loopback_endpoint
+from acs_bridge.zenoh_config import ZenohOptions, add_zenoh_arguments, zenoh_options
 from agents.apps.evaluator import READY_LINE
 from agents.learn.checkpoint import CheckpointError, load_checkpoint, sidecar_path
 from launch.output import say
@@ -102,13 +104,25 @@ def main(argv: list[str] | None = None) -> int:
         "agent": module(
             "agents.apps.agent", str(args.checkpoint), *common, "--log-level", "WARNING",
             *(["--clamp-speed"] if args.clamp_speed else [])),
-        "health": module("acs_bridge.health", *common, "--timeout", "3"),
     }
-    return run(commands, report)
+    return run(commands, report, server_answers(endpoint, zenoh_options(args)))
 
 
-def run(commands: dict[str, list[str]], report: Path) -> int:
-    """Start the server and wait until it answers (``commands["health"]``), then the
+def server_answers(endpoint: str, options: ZenohOptions) -> Callable[[], bool]:
+    """A check that the evaluation's server answers ``info`` on ``endpoint`` (2 s a try)."""
+    def answers() -> bool:
+        try:
+            with Client(sim=SIM, connect=endpoint, agent="acs-eval", timeout_s=2.0,
+                        commands=False, zenoh_options=options) as client:
+                return client.info is not None
+        except (GatewayTimeoutError, RouterUnreachableError):
+            return False
+    return answers
+
+
+def run(commands: dict[str, list[str]], report: Path,
+        serving: Callable[[], bool] = lambda: True) -> int:
+    """Start the server and wait until ``serving()`` says it answers, then the
     evaluator and the agent; watch all three until the evaluator is done or another one
     dies; the exit status. The report is kept only on success (and on
     Ctrl-C, where the evaluator's report says whether it is ``complete``)."""
@@ -116,7 +130,7 @@ def run(commands: dict[str, list[str]], report: Path) -> int:
     failed, interrupted = True, False
     try:
         procs["server"] = start(commands["server"])
-        wait_until_serving(procs["server"], commands["health"])   # BlueSky takes 6-25 s
+        wait_until_serving(procs["server"], serving)   # BlueSky takes 6-25 s to start
         evaluator = procs["evaluator"] = start(commands["evaluator"], stdout=subprocess.PIPE,
                                                text=True)
         wait_for_line(evaluator, READY_LINE, timeout_s=60)
