@@ -112,3 +112,18 @@ def test_a_failing_step_names_its_log(tmp_path: Path) -> None:
     with pytest.raises(RuntimeError, match=r"missing: acs-eval failed \(exit 2\); see .*log"):
         _run_logged(["acs-eval", str(tmp_path / "no.pt")], log, "missing: acs-eval")
     assert "acs-eval: error" in log.read_text()
+
+
+def test_a_policy_flown_with_other_options_gets_its_own_section(tmp_path: Path) -> None:
+    results, docs = tmp_path / "results", tmp_path / "docs"
+    record(results, "wargame3-maddpg-s2", "maddpg", 2, 450.0, 2.8)
+    record(results, "wargame3-maddpg-s2-shielded", "maddpg", 2, 515.0, 2.78)
+    run_path = results / "wargame3-maddpg-s2-shielded" / "run.json"
+    run = json.loads(run_path.read_text())
+    run.update(source="wargame3-maddpg-s2", flight={"shield_margin_m": 250.0}, note="n.")
+    run_path.write_text(json.dumps(run))
+    text = render(results, docs, "# Results").read_text()
+    table_1, flown = text.split("## Flown with the radar shield")
+    assert "seed 2 | 1000 | 450.0" in table_1 and "515.0" not in table_1
+    assert "| wargame3-maddpg-s2 flown with `shield_margin_m=250` | 1000 | 515.0" in flown
+    assert "| wargame3-maddpg-s2 as trained | 1000 | 450.0" in flown

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+import torch
 
 from acs_bridge.local import LocalBackend
 from agents.learn.hparams import Hyperparameters
@@ -76,3 +79,17 @@ def test_the_margin_is_a_checked_optional_hyperparameter() -> None:
         Hyperparameters(shield_margin_m=-1.0)
     with pytest.raises(ValueError, match="margin"):
         RadarShield(object(), 0.0, 12.0)
+
+
+def test_a_shielded_copy_keeps_the_weights_and_carries_the_margin(tmp_path: Path) -> None:
+    from agents.learn.checkpoint import load_checkpoint
+    from agents.study.shield_probe import save_shielded
+
+    out = tmp_path / "shielded.pt"
+    save_shielded(SHIPPED_3, str(out), 250.0)
+    before, after = load_checkpoint(SHIPPED_3), load_checkpoint(out)
+    assert after.hparams.shield_margin_m == 250.0 and before.hparams.shield_margin_m == 0.0
+    assert after.meta["flown_from"] == SHIPPED_3
+    for a, b in zip(before.learner.actors.parameters(), after.learner.actors.parameters(),
+                    strict=True):
+        assert torch.equal(a, b)

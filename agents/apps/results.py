@@ -86,13 +86,15 @@ READING = """\
   Third round).
 - **The paper's numbers** come with no interval, seed count or training time; its task may
   be harder than ours (our greedy policy already beats its Table 1 on steps and arrivals).
-- **Issue 13 (avoiding the radars).** None of the options tried (a decision interval,
-  planner demonstrations with behaviour cloning, a reward without the distance term) brought
-  a learned policy near the goals within the runs that fit one shared-machine session; the
-  best 30-minute run is plain MADDPG (3.3 % success), behind the shipped policy (8.2 %),
-  which got three times the updates on a quieter machine. The machine was loaded by other
-  work during these runs: compare rows by their `updates` column, not their minutes.
-  docs/training.md (Options for avoiding the radars, Fourth round) says what was tried.
+- **Issue 13 (avoiding the radars).** Of the options tried (a decision interval, planner
+  demonstrations with behaviour cloning, rewards without the distance term, measured along
+  radar-free routes or with radars that repel, and a radar shield), only the shield moves
+  success far: trained with it for 30 minutes, MADDPG succeeds in 57-69 % of the evaluation
+  episodes (3 seeds; the best, 68.6 %, is what the main job now flies), and the Table-1
+  policy, trained without it, succeeds in 68.4 % when flown with it (8.2 % without). None
+  reaches the issue's 80 %, 429 steps and 2.9 arrivals. The machine was loaded by other work
+  during these runs: compare rows by their `updates` column, not their minutes. docs/training.md
+  (Options for avoiding the radars, Fourth and Fifth rounds) says what was tried.
 """
 """Fixed commentary after the tables (its figures are quoted from docs/training.md)."""
 

@@ -206,6 +206,27 @@ def transfer_section(records: list[RunRecord]) -> list[str]:
             f"into the engine's range ({speeds}).", "\n".join(lines), *notes]
 
 
+def flown_section(records: list[RunRecord]) -> list[str]:
+    """Policies flown with other flight options than they were trained with (records whose
+    ``run.json`` has a ``flight`` mapping and a ``source`` run), beside their own score."""
+    by_name = {r.name: r for r in records}
+    flown = [r for r in records if r.run.get("flight")]
+    if not flown:
+        return []
+    lines = [HEADER]
+    for record in flown:
+        options = ", ".join(f"`{k}={v:g}`" for k, v in record.run["flight"].items())
+        source = by_name.get(record.run.get("source", ""))
+        if source is not None:
+            lines.append(_row(f"{source.name} as trained", source))
+        lines.append(_row(f"{record.run.get('source', '?')} flown with {options}", record))
+    notes = [f"- `{r.name}`: {r.run['note']}" for r in flown if r.run.get("note")]
+    return ["## Flown with the radar shield: trained without it",
+            "The same checkpoint, the same 1000 evaluation episodes; only the agent's flight "
+            "options differ (agents/policies/shield.py; `python -m agents.study.shield_probe` "
+            "reproduces the comparison in process).", "\n".join(lines), *notes]
+
+
 MIN_EPISODES = 30
 """Training episodes a trainer must have finished before its curve is drawn."""
 
@@ -257,7 +278,7 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     records = load_records(results)
     variants = [r for r in records if r.run.get("variant")]
     builtin = [r for r in records if r.run.get("engine", "acs") == "acs"
-               and not r.run.get("variant")]
+               and not r.run.get("variant") and not r.run.get("flight")]
     groups: dict[tuple[str, int], list[RunRecord]] = defaultdict(list)
     for record in builtin:
         groups[(record.run["scenario"], int(record.run["agents"]))].append(record)
@@ -272,6 +293,7 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
             parts.append(f"![learning curves, {scenario} with {agents} UAVs]"
                          f"(figures/{figure.name})")
     parts += transfer_section(records)
+    parts += flown_section(records)
     parts += ablation_parts(variants, {v.name: v.change for v in VARIANTS})
     if tail:
         parts.append(tail.strip())

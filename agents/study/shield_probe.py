@@ -1,0 +1,101 @@
+"""Fly a checkpoint in process with and without the radar shield, side by side.
+
+    python -m agents.study.shield_probe policies/wargame3-maddpg/policy.pt --agents 3
+    python -m agents.study.shield_probe CHECKPOINT --margins 0 150 250 --episodes 200
+    python -m agents.study.shield_probe CHECKPOINT --save OUT.pt --margins 250   # a copy flown
+                                                      # with the shield (acs-eval it, ship it)
+
+In-process (``LocalBackend``, no Zenoh), 32 worlds, layout seed 12345 as the evaluations use,
+no exploration noise; for each shield margin (0: the policy alone) the first ``--episodes``
+episodes' success rate, steps, arrivals, UAVs detected and collisions, printed as a table.
+What the policy was trained with does not change here: only how it is flown. ``--save``
+writes a copy of the checkpoint whose hyperparameters carry ``shield_margin_m`` (the first
+margin), so ``acs-eval``, ``acs-agent`` and the main job fly it shielded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+from tqdm import tqdm
+
+from acs_bridge.local import LocalBackend
+from agents.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from agents.learn.registry import make_learner
+from agents.policies.learned import LearnedPolicy
+from agents.policies.shield import RadarShield
+from agents.study.metrics import EpisodeTracker, summarise
+from sim_server.config import load_scenario
+from sim_server.engine import AcsEngine
+
+COLUMNS = ("success_rate", "steps_per_episode", "arrivals_per_episode",
+           "detections_per_episode", "collisions_per_episode")
+
+
+def fly(checkpoint: str, agents: int, margin: float, episodes: int, seed: int) -> dict:
+    """Summary of ``episodes`` episodes of ``checkpoint`` flown with a shield of ``margin``."""
+    backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=agents), n_worlds=32))
+    info = backend.info.engine
+    policy = LearnedPolicy.from_checkpoint(checkpoint, info)
+    flying = RadarShield(policy, margin, info.v_min) if margin > 0 else policy
+    tracker = EpisodeTracker(info.n_targets)
+    frame = backend.reset(seed=seed)
+    tracker.add(frame)
+    with tqdm(total=episodes, desc=f"margin {margin:g} m", unit="ep", file=sys.stderr) as bar:
+        while len(tracker.records) < episodes:
+            before = len(tracker.records)
+            frame = backend.step(*flying.act_frame(frame))
+            tracker.add(frame)
+            bar.update(min(len(tracker.records), episodes) - before)
+    return summarise(tracker.records[:episodes])
+
+
+def save_shielded(checkpoint: str, out: str, margin: float) -> None:
+    """Write ``checkpoint`` to ``out`` with ``shield_margin_m = margin`` in its
+    hyperparameters (weights unchanged; its meta records the source and the margin)."""
+    ckpt = load_checkpoint(checkpoint)
+    hparams = dataclasses.replace(ckpt.hparams, shield_margin_m=margin)
+    learner = make_learner(hparams, ckpt.learner.n_agents, ckpt.learner.obs_size)
+    learner.load_state_dict(ckpt.learner.state_dict())
+    save_checkpoint(out, learner, hparams,
+                    {**ckpt.meta, "flown_from": str(checkpoint), "shield_margin_m": margin})
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: print one row per margin."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("checkpoint")
+    p.add_argument("--agents", type=int, default=3)
+    p.add_argument("--margins", type=float, nargs="+", default=[0.0, 250.0])
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--seed", type=int, default=12345)
+    p.add_argument("--save", default=None, metavar="OUT",
+                   help="write a copy flown with the first margin instead of flying")
+    args = p.parse_args(argv)
+    if args.episodes < 1 or any(m < 0 for m in args.margins):
+        p.error("--episodes must be positive and --margins not negative")
+    if args.save:
+        try:
+            save_shielded(args.checkpoint, args.save, args.margins[0])
+        except (CheckpointError, ValueError) as exc:
+            print(f"shield_probe: error: {exc}", file=sys.stderr)
+            return 2
+        print(f"wrote {args.save} (shield_margin_m={args.margins[0]:g})")
+        return 0
+    print("| shield margin (m) | " + " | ".join(COLUMNS) + " |")
+    print("|---:|" + "---:|" * len(COLUMNS))
+    for margin in args.margins:
+        try:
+            report = fly(args.checkpoint, args.agents, margin, args.episodes, args.seed)
+        except (CheckpointError, ValueError) as exc:
+            print(f"shield_probe: error: {exc}", file=sys.stderr)
+            return 2
+        print(f"| {margin:g} | " + " | ".join(f"{report[c]:.3f}" for c in COLUMNS) + " |",
+              flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
