@@ -12,8 +12,10 @@ restructured code behaves bit for bit as the old one did:
 - ``training``: SHA-256 of every learner tensor, and of the checkpoint file, after MADDPG and
   fast-MARDPG updates on transitions rebuilt from those frames (experience builder, replay,
   sampling, update rules, checkpoint writer);
-- ``evaluation``: the Table-1 summary of the shipped wargame-3 policy and of the greedy
-  policy over seeded in-process episodes (policy loading, acting, metrics).
+- ``evaluation``: the Table-1 summary of the Table-1 wargame-3 policy
+  (``policies/wargame3-maddpg``, pinned: shipping another policy must not move the
+  fingerprint) and of the greedy policy over seeded in-process episodes (policy loading,
+  acting, metrics).
 
 Values are bit-exact on one machine kind; the file records the CPU they were taken on.
 """
@@ -39,13 +41,14 @@ from agents.learn.hparams import Hyperparameters
 from agents.learn.registry import make_learner
 from agents.policies.learned import LearnedPolicy
 from agents.policies.scripted import GreedyPolicy
-from agents.policies.shipped import shipped_policy
 from agents.study.metrics import EpisodeTracker, summarise
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 from sim_server.engines import make_engine
 
 GOLDEN = Path(__file__).parent / "golden" / "behaviour.json"
+TABLE_1_WARGAME3 = Path(__file__).parents[1] / "policies" / "wargame3-maddpg" / "policy.pt"
+"""The wargame-3 policy of Table 1 (MADDPG seed 2), the one the evaluation part flies."""
 
 
 def cpu_model() -> str:
@@ -189,11 +192,11 @@ def _evaluate(act: Any, backend: LocalBackend, seed: int, ticks: int) -> dict[st
 
 
 def evaluation_fingerprint() -> dict[str, Any]:
-    """Evaluation summaries of the shipped wargame-3 policy and the greedy policy."""
+    """Evaluation summaries of the Table-1 wargame-3 policy and the greedy policy."""
     scenario = load_scenario("wargame", agents=3)
     out = {}
     with LocalBackend(AcsEngine(scenario, n_worlds=8)) as backend:
-        policy = LearnedPolicy.from_checkpoint(shipped_policy("wargame", 3), backend.info.engine)
+        policy = LearnedPolicy.from_checkpoint(TABLE_1_WARGAME3, backend.info.engine)
         out["shipped_wargame3"] = _evaluate(policy.act_frame, backend, 31, 1200)
     with LocalBackend(AcsEngine(scenario, n_worlds=8)) as backend:
         greedy = GreedyPolicy(backend.info.engine)
