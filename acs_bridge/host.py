@@ -317,6 +317,10 @@ class Host:
                 raise ProtocolError("not_assigned", f"UAVs {list(others)} are assigned to "
                                     "other agents (acs-server --assign)")
         except ProtocolError as exc:
+            if exc.code == "stale_tick" and (   # a second agent in lockstep is always late:
+                    conflict := self.owners.check(agent, command.uavs, time.monotonic())):
+                self._refuse_owner(agent, conflict.owner, conflict.uavs, tick, command.tick)
+                return                           # its staleness must not hide the conflict
             self._refuse(exc, agent=agent, tick=tick,
                          command_tick=None if command is None else command.tick)
             return

@@ -205,7 +205,7 @@ SHIPPED = sorted((Path(__file__).resolve().parents[1] / "policies").glob("*/poli
 def test_shipped_checkpoints_load_and_act(path: Path) -> None:
     loaded = load_checkpoint(path)
     learner = loaded.learner
-    assert learner.algo == loaded.hparams.algo and path.parent.name.endswith(learner.algo)
+    assert learner.algo == loaded.hparams.algo and f"-{learner.algo}" in path.parent.name
     obs = np.zeros((2, learner.n_agents, learner.obs_size), np.float32)
     actions, _ = learner.act(obs, learner.initial_state(2))
     assert actions.shape == (2, learner.n_agents, 3) and np.isfinite(actions).all()

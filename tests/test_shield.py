@@ -83,7 +83,7 @@ def test_the_margin_is_a_checked_optional_hyperparameter() -> None:
 
 def test_a_shielded_copy_keeps_the_weights_and_carries_the_margin(tmp_path: Path) -> None:
     from agents.learn.checkpoint import load_checkpoint
-    from agents.study.shield_probe import save_shielded
+    from bench.shield_probe import save_shielded
 
     out = tmp_path / "shielded.pt"
     save_shielded(SHIPPED_3, str(out), 250.0)

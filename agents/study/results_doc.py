@@ -223,7 +223,7 @@ def flown_section(records: list[RunRecord]) -> list[str]:
     notes = [f"- `{r.name}`: {r.run['note']}" for r in flown if r.run.get("note")]
     return ["## Flown with the radar shield: trained without it",
             "The same checkpoint, the same 1000 evaluation episodes; only the agent's flight "
-            "options differ (agents/policies/shield.py; `python -m agents.study.shield_probe` "
+            "options differ (agents/policies/shield.py; `python -m bench.shield_probe` "
             "reproduces the comparison in process).", "\n".join(lines), *notes]
 
 

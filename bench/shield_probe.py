@@ -1,8 +1,8 @@
 """Fly a checkpoint in process with and without the radar shield, side by side.
 
-    python -m agents.study.shield_probe policies/wargame3-maddpg/policy.pt --agents 3
-    python -m agents.study.shield_probe CHECKPOINT --margins 0 150 250 --episodes 200
-    python -m agents.study.shield_probe CHECKPOINT --save OUT.pt --margins 250   # a copy flown
+    python -m bench.shield_probe policies/wargame3-maddpg/policy.pt --agents 3
+    python -m bench.shield_probe CHECKPOINT --margins 0 150 250 --episodes 200
+    python -m bench.shield_probe CHECKPOINT --save OUT.pt --margins 250   # a copy flown
                                                       # with the shield (acs-eval it, ship it)
 
 In-process (``LocalBackend``, no Zenoh), 32 worlds, layout seed 12345 as the evaluations use,
