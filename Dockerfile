@@ -54,12 +54,17 @@ COPY launch launch
 COPY bench bench
 COPY policies policies
 # No dependency is resolved here; `pip check` fails the build if the runtime section of
-# constraints.txt lacks one that pyproject.toml asks for. The numba kernels are compiled
+# constraints.txt lacks one that pyproject.toml asks for (all it may report is opendis's
+# numpy<2 pin, which acs-dis does not need: docs/dis.md). The numba kernels are compiled
 # into the image's cache (sim_server/kernels/__pycache__), so a container's server starts in
 # under a second instead of 8-12 s (on a CPU other than the build host's, numba compiles once
 # more at the first start).
-RUN pip install --no-index --no-deps --no-build-isolation . && pip check \
-    && (python -m rerun analytics disable >/dev/null 2>&1 || true) \
-    && python -c "import acs_bridge.host, sim_server.cli, agents.apps.agent, agents.viz.cli, opendis" \
-    && python -c "from sim_server.kernels.step import warm_up; print(warm_up().line())"
+RUN set -eu; \
+    pip install --no-index --no-deps --no-build-isolation .; \
+    { pip check || true; } | grep -v -e '^opendis 1.0 has requirement numpy' \
+        -e '^No broken requirements found' > /tmp/pip-check.txt || true; \
+    if [ -s /tmp/pip-check.txt ]; then cat /tmp/pip-check.txt; exit 1; fi; \
+    python -m rerun analytics disable >/dev/null 2>&1 || true; \
+    python -c "import acs_bridge.host, sim_server.cli, agents.apps.agent, agents.viz.cli, opendis"; \
+    python -c "from sim_server.kernels.step import warm_up; print(warm_up().line())"
 CMD ["acs-server", "--help"]
