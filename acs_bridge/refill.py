@@ -9,7 +9,6 @@ import zenoh
 
 from acs_bridge import keys
 from acs_bridge.errors import GatewayError
-from acs_bridge.following import REFILL_TIMEOUT_S
 from acs_bridge.history import history_from_bytes
 from acs_bridge.messages import Frame
 from acs_bridge.observer import Refill
@@ -20,6 +19,10 @@ log = logging.getLogger("acs.client")
 
 OPEN_RANGE_TIMEOUT_S = 0.5
 """Wait for a history query with no end (a peek at what follows the newest frame held)."""
+RANGE_TIMEOUT_S = 5.0
+"""Wait for a history query of a closed range: after a stall it may carry thousands of frames
+(3 s at the ~800 ticks/s of the compiled engine), which a loaded server takes a while to
+send; 2 s was once too short in CI."""
 
 
 def fetch_history(session: zenoh.Session, sim: str, run: str, start: int, stop: int | None,
@@ -29,7 +32,7 @@ def fetch_history(session: zenoh.Session, sim: str, run: str, start: int, stop: 
     selector = f"{keys.history(sim)}?from={start}" + ("" if stop is None else f";to={stop}")
     try:
         reply = ask_once(session, selector, history_from_bytes, rejected,
-                         REFILL_TIMEOUT_S if stop is not None else OPEN_RANGE_TIMEOUT_S)
+                         RANGE_TIMEOUT_S if stop is not None else OPEN_RANGE_TIMEOUT_S)
     except GatewayError as exc:
         log.warning("history query refused: %s", exc)
         return None
