@@ -78,7 +78,9 @@ def running_bluesky() -> list[int]:
 def no_bluesky_left_behind() -> None:
     """After the module (its engine fixture closed too): no BlueSky process is left."""
     yield
-    time.sleep(0.5)
+    deadline = time.monotonic() + 5.0   # the group gets SIGTERM, then SIGKILL: give it time
+    while running_bluesky() and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert not running_bluesky(), f"BlueSky processes left running: {running_bluesky()}"
 
 

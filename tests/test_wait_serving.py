@@ -11,7 +11,7 @@ from launch.watch import ChildFailedError, wait_until_serving
 
 
 def test_returns_once_the_health_check_passes() -> None:
-    server = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    server = subprocess.Popen([sys.executable, "-c", "import signal; signal.pause()"])
     try:
         wait_until_serving(server, lambda: True, timeout_s=5)
     finally:
@@ -26,7 +26,7 @@ def test_a_server_that_exits_first_is_named() -> None:
 
 
 def test_a_server_that_never_answers_times_out() -> None:
-    server = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    server = subprocess.Popen([sys.executable, "-c", "import signal; signal.pause()"])
     try:
         with pytest.raises(TimeoutError, match="did not answer within 1s"):
             wait_until_serving(server, lambda: False, timeout_s=1)
