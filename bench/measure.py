@@ -19,6 +19,7 @@ from acs_bridge.session import free_loopback_endpoint
 from acs_bridge.stepper import Stepper
 from acs_bridge.zenoh_config import ZenohOptions
 from bench.pingpong import Pinger
+from bench.placement import placed
 from bench.timing import Timed, run_for
 from launch.procs import check_alive, module, running
 from sim_server.config import load_scenario
@@ -89,47 +90,67 @@ def frame_size() -> int:
     return len(frame.to_bytes())
 
 
-def raw_pingpong(size: int, seconds: float, pattern: str = "fifo", link: Link = PLAIN
-                 ) -> Timed:
-    """Round trips of ``size``-byte payloads between two processes (router + client sessions)."""
+def raw_pingpong(size: int, seconds: float, pattern: str = "fifo", link: Link = PLAIN,
+                 placement: str = "any") -> Timed:
+    """Round trips of ``size``-byte payloads between two processes (router + client sessions),
+    placed on the CPUs as :mod:`bench.placement` says."""
     endpoint = free_loopback_endpoint(link.protocol)
-    with running(module("bench.pingpong", "--listen", endpoint, "--pattern", pattern,
-                        *link.server.argv()), stdout=subprocess.DEVNULL) as proc:
-        pinger = Pinger(endpoint, size, pattern=pattern, timeout_s=STARTUP_TIMEOUT_S,
-                        options=link.client)
-        try:
-            pinger.connect()
-            check_alive(proc, "pong process")
-            return run_for(pinger.roundtrip, seconds, warmup=50, record=True)
-        finally:
-            pinger.close()
+    with placed(placement) as where:
+        where.pin_server()
+        with running(module("bench.pingpong", "--listen", endpoint, "--pattern", pattern,
+                            *link.server.argv()), stdout=subprocess.DEVNULL) as proc:
+            where.pin_client()
+            return _pingpong(proc, endpoint, size, seconds, pattern, link)
+
+
+def _pingpong(proc: subprocess.Popen, endpoint: str, size: int, seconds: float, pattern: str,
+              link: Link) -> Timed:
+    """The timed round trips against a running pong child."""
+    pinger = Pinger(endpoint, size, pattern=pattern, timeout_s=STARTUP_TIMEOUT_S,
+                    options=link.client)
+    try:
+        pinger.connect()
+        check_alive(proc, "pong process")
+        return run_for(pinger.roundtrip, seconds, warmup=50, record=True)
+    finally:
+        pinger.close()
 
 
 def served(worlds: int, seconds: float, link: Link = PLAIN, sim: str = "bench",
-           agent: str = "bench") -> Timed:
-    """Lockstep ticks of a ``python -m sim_server`` child driven by one client (fixed command)."""
+           agent: str = "bench", placement: str = "any") -> Timed:
+    """Lockstep ticks of a ``python -m sim_server`` child driven by one client (fixed
+    command), placed on the CPUs as :mod:`bench.placement` says."""
     endpoint = free_loopback_endpoint(link.protocol)
     args = module("sim_server", "--listen", endpoint, "--sim", sim, "--scenario", SCENARIO,
                   "--agents", str(AGENTS), "--worlds", str(worlds), "--seed", str(SEED),
                   "--log-level", "WARNING", *link.server.argv())
-    with running(args, stdout=subprocess.DEVNULL) as proc:
-        try:
-            client = Client(sim=sim, connect=endpoint, agent=agent,
-                            timeout_s=STARTUP_TIMEOUT_S, zenoh_options=link.client)
-        except Exception:
-            check_alive(proc, "sim_server")
-            raise
-        try:
-            if link.reset:
-                client.reset(seed=SEED)
-            else:
-                client.fetch_latest()
-            client.timeout_s = STEP_TIMEOUT_S  # started: a lost server now fails fast
-            velocity, direction = fixed_command(worlds)
-            return run_for(lambda: client.step(velocity, direction), seconds,
-                           warmup=20, record=True)
-        finally:
-            client.close()
+    with placed(placement) as where:
+        where.pin_server()
+        with running(args, stdout=subprocess.DEVNULL) as proc:
+            where.pin_client()
+            return _served(proc, endpoint, worlds, seconds, link, sim, agent)
+
+
+def _served(proc: subprocess.Popen, endpoint: str, worlds: int, seconds: float, link: Link,
+            sim: str, agent: str) -> Timed:
+    """The timed lockstep ticks against a running server child."""
+    try:
+        client = Client(sim=sim, connect=endpoint, agent=agent,
+                        timeout_s=STARTUP_TIMEOUT_S, zenoh_options=link.client)
+    except Exception:
+        check_alive(proc, "sim_server")
+        raise
+    try:
+        if link.reset:
+            client.reset(seed=SEED)
+        else:
+            client.fetch_latest()
+        client.timeout_s = STEP_TIMEOUT_S  # started: a lost server now fails fast
+        velocity, direction = fixed_command(worlds)
+        return run_for(lambda: client.step(velocity, direction), seconds,
+                       warmup=20, record=True)
+    finally:
+        client.close()
 
 
 def inprocess(worlds: int, seconds: float) -> tuple[Timed, Timed]:
