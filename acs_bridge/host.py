@@ -54,6 +54,7 @@ from acs_bridge.messages import (
 from acs_bridge.ownership import DEFAULT_LEASE_S, OwnerBook
 from acs_bridge.rejects import Rejections
 from acs_bridge.schema import ProtocolError, short_repr
+from acs_bridge.shm_frames import FramePublisher
 from acs_bridge.stepper import Stepper
 from acs_bridge.wake_queue import WakeQueue
 
@@ -94,6 +95,9 @@ class HostConfig:
     """Let several agents command the same UAVs (no ownership)."""
     assignment: dict[str, tuple[str, ...]] = field(default_factory=dict)
     """UAVs reserved for agents (agent -> UAV ids; :mod:`acs_bridge.assignment`)."""
+    shm: bool = True
+    """Put large frames through Zenoh shared memory (:mod:`acs_bridge.shm_frames`); False
+    where the session's Zenoh config turns shared memory off."""
 
     def __post_init__(self) -> None:
         keys.check_id(self.sim)
@@ -140,6 +144,7 @@ class Host:
         self._session = session
         self._frames = session.declare_publisher(
             keys.frame(sim), congestion_control=zenoh.CongestionControl.BLOCK)
+        self._frame_out = FramePublisher(self._frames, enabled=config.shm)
         self._monitor = session.declare_publisher(
             keys.monitor(sim), congestion_control=zenoh.CongestionControl.DROP)
         self._errors = session.declare_publisher(
@@ -232,9 +237,9 @@ class Host:
         payload = frame.to_bytes()
         self._latest_bytes = payload
         self.history.add(frame.seq, payload)
-        self._frames.put(payload)
+        sent = self._frame_out.put(payload)
         if self._monitor.matching_status.matching:
-            self._monitor.put(payload)
+            self._monitor.put(sent)  # the same shared-memory buffer, not a second copy
         self._deadline = time.monotonic() + self.config.command_timeout_s
 
     # -- incoming --------------------------------------------------------------------------

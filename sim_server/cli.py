@@ -22,6 +22,7 @@ from acs_bridge.host import Host, HostConfig
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.ownership import DEFAULT_LEASE_S
 from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
+from acs_bridge.shm_frames import shm_enabled_for
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from sim_server.config import ScenarioError
 from sim_server.engines import (
@@ -151,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
                             history=HistoryConfig(args.history_frames,
                                                   int(args.history_mb * 2**20)),
                             lease_s=args.lease, shared_control=args.shared_control,
-                            assignment=merge_assignments(args.assign))
+                            assignment=merge_assignments(args.assign),
+                            shm=shm_enabled_for(zenoh_options(args)))
         engine = make_engine(args.engine, args.scenario, args.agents, args.worlds,
                              kernel=None if args.kernel == "auto" else args.kernel)
         log_kernel(engine)
