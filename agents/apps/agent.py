@@ -63,12 +63,11 @@ from agents.apps.command_watch import (
 )
 from agents.apps.weights_link import WeightsFeed
 from agents.learn.checkpoint import CheckpointError
-from agents.policies.decisions import FramePolicy, HeldCommands
-from agents.policies.demonstrations import DemonstrationMix
+from agents.policies.decisions import FramePolicy
 from agents.policies.learned import LearnedPolicy
+from agents.policies.options import with_options
 from agents.policies.planner import RadarAwarePlanner
 from agents.policies.scripted import GreedyPolicy
-from agents.policies.shield import RadarShield
 from agents.policies.shipped import shipped_policy
 
 log = logging.getLogger("acs.agent")
@@ -306,22 +305,6 @@ def make_policy(args: argparse.Namespace, client: Client,
     policy = LearnedPolicy.from_weights(weights, info, noise_std=weights.noise_std, rng=rng)
     log.info("weights version %d in use (noise %.3f)", weights.version, policy.noise_std)
     return policy
-
-
-def with_options(policy: LearnedPolicy, info: EngineInfo, train: bool) -> FramePolicy:
-    """``policy`` as its hyperparameters fly it: with the planner on the demonstration worlds
-    when training (``demo_worlds``), its headings shielded from the radars
-    (``shield_margin_m``), and holding commands between decisions (``action_repeat``);
-    ``policy`` itself when no option is set."""
-    hp = policy.learner.hparams
-    flying: FramePolicy = policy
-    if train and hp.demo_worlds > 0:
-        flying = DemonstrationMix(policy, info, hp.demo_worlds)
-    if hp.action_repeat > 1:
-        flying = HeldCommands(flying, hp.action_repeat)
-    if hp.shield_margin_m > 0:   # outermost: every tick's command is shielded, held or not
-        flying = RadarShield(flying, hp.shield_margin_m, info.v_min)
-    return flying
 
 
 def main(argv: list[str] | None = None) -> int:

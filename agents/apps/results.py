@@ -2,6 +2,7 @@
 
     acs-results                 # train + evaluate every missing run, ship the best, write the doc
     acs-results --render-only   # rewrite docs/results.md and its plots from results/
+                                # (the episode picture is redrawn only after shipping)
     acs-results --only wargame3-mardpg-s0 --minutes 30
     acs-results --ablation      # issue 13: the ablation rows and the best variant's full runs
 
@@ -22,6 +23,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from agents.policies.shipped import best_group
+from agents.study import episode_pictures
 from agents.study.ablation import ablation_runs
 from agents.study.reproduce import (
     POLICIES_DIR,
@@ -35,7 +37,7 @@ from agents.study.reproduce import (
     is_done,
     ship_best,
 )
-from agents.study.results_doc import render
+from agents.study.results_doc import episodes_figure, render
 
 INTRO = """\
 # Results: the paper's Table 1 on our gateway
@@ -157,6 +159,15 @@ def run_references(runs: list[Run], results: Path) -> None:
                       f"{report['success_rate']:.1%} success")
 
 
+def redraw_episodes(docs: Path) -> None:
+    """Fly and draw the 3-UAV wargame's first evaluation episodes again (the shipped best
+    may have changed: :mod:`agents.study.episode_pictures`); a failure is only warned about,
+    the page then shows the picture already there, if any."""
+    out = docs / "figures" / episodes_figure(episode_pictures.SCENARIO, episode_pictures.AGENTS)
+    if episode_pictures.main(["--out", str(out)]) != 0:
+        print(f"acs-results: warning: {out} was not redrawn", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-results``."""
     args = build_parser().parse_args(argv)
@@ -199,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 1
             print(f"{source} on jsbsim: {report['steps_per_episode']:.1f} steps, "
                   f"{report['arrivals_per_episode']:.2f} arrivals")
+        redraw_episodes(args.docs)
     doc = render(args.results, args.docs, INTRO + f"\nPage written {date.today()}.\n",
                  READING)
     print(f"wrote {doc}")

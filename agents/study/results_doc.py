@@ -267,8 +267,30 @@ def plot_learning_curves(records: list[RunRecord], scenario: str, agents: int) -
     return buffer.getvalue()
 
 
+def episodes_figure(scenario: str, agents: int) -> str:
+    """File name, under ``docs/figures/``, of a task's top-down picture of evaluation episodes
+    (``python -m agents.study.episode_pictures`` draws the 3-UAV wargame's)."""
+    return f"episodes-{scenario}{agents}.png"
+
+
+def episodes_parts(docs: Path, scenario: str, agents: int) -> list[str]:
+    """The caption and image of the task's episode picture, if ``docs/figures`` has one."""
+    name = episodes_figure(scenario, agents)
+    if not (docs / "figures" / name).exists():
+        return []
+    return [f"### {scenario}, {agents} UAVs: evaluation episodes seen from above",
+            "The first evaluation layouts (columns) flown by the radar-aware planner, the "
+            "best learner and the Table-1 policy (rows): red discs are the radars' detection "
+            "ranges, stars the targets (green once found), lines the UAVs' tracks from their "
+            "square starts, and a red cross marks where a UAV was first detected; a few "
+            "layouts are no sample (the table above gives the rates). "
+            "`python -m agents.study.episode_pictures` redraws it.",
+            f"![evaluation episodes, {scenario} with {agents} UAVs](figures/{name})"]
+
+
 def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
-    """Write ``docs/results.md`` and ``docs/figures/learning-*.png``; returns the doc path.
+    """Write ``docs/results.md`` and ``docs/figures/learning-*.png`` (showing the
+    ``episodes-*.png`` pictures found there); returns the doc path.
 
     ``intro`` opens the page; ``tail`` (commentary) follows the tables, before the commands.
     """
@@ -292,6 +314,7 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
             write_bytes_atomic(figure, plot_learning_curves(learned, scenario, agents))
             parts.append(f"![learning curves, {scenario} with {agents} UAVs]"
                          f"(figures/{figure.name})")
+        parts += episodes_parts(docs, scenario, agents)
     parts += transfer_section(records)
     parts += flown_section(records)
     parts += ablation_parts(variants, {v.name: v.change for v in VARIANTS})

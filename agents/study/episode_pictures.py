@@ -1,0 +1,432 @@
+"""Top-down pictures of a few evaluation episodes: radar discs, targets and UAV tracks.
+
+    python -m agents.study.episode_pictures                   # docs/figures/episodes-wargame3.png
+    python -m agents.study.episode_pictures --out PATH --episodes 3   # default 6
+
+Flies the first ``--episodes`` evaluation layouts of the 3-UAV wargame with three policies:
+the radar-aware planner, the best learner (the group ``policies/best.json`` names for
+``wargame3``, flown with its checkpoint's options, the radar shield included, exactly as
+``acs-agent`` flies it: :func:`agents.policies.options.with_options`) and the Table-1
+policy (``policies/wargame3-maddpg``, no shield). The layouts are those of the 1000-episode
+evaluations (``acs-eval``: :data:`~agents.study.reproduce.EVAL_WORLDS` worlds, layout seed
+:data:`EVAL_SEED`): episode ``i`` of the picture is the first episode of world ``i``, so all
+three policies fly the same ones, and, the worlds being stepped together as there, with the
+same commands the evaluation sent.
+
+The policies fly a server started for the purpose (``sim_server`` as a child process in
+lockstep, on a free loopback endpoint), through the gateway like every agent: ``agents``
+never imports the engine. :func:`fly_episodes` takes any backend with the client's surface
+(:class:`~acs_bridge.pettingzoo_env.Backend`), so an in-process
+:class:`~acs_bridge.local.LocalBackend` flies the same episodes in tests.
+
+Each episode's record (:class:`EpisodeTrack`) holds every UAV's ENU track, the radars and
+their ranges, the targets and which were found, where each UAV was detected and when each
+target was found; its outcome is the evaluator's (:class:`~agents.study.metrics.EpisodeTracker`).
+:func:`plot_episodes` draws a grid (rows: policies, columns: episodes) as a PNG, written
+atomically. Exit status: 0 with the picture written; 1 when a checkpoint is missing or
+flying failed; 2 for bad flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import subprocess
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from acs_bridge.client import Client, GatewayError, GatewayTimeoutError
+from acs_bridge.engine import EngineInfo
+from acs_bridge.events import EventKind
+from acs_bridge.messages import Frame
+from acs_bridge.pettingzoo_env import Backend
+from acs_bridge.session import RouterUnreachableError, free_loopback_endpoint
+from agents.learn.checkpoint import CheckpointError
+from agents.policies.decisions import FramePolicy
+from agents.policies.learned import LearnedPolicy
+from agents.policies.options import with_options
+from agents.policies.planner import RadarAwarePlanner
+from agents.policies.shipped import best_group
+from agents.study.metrics import EpisodeRecord, EpisodeTracker
+from agents.study.reproduce import EVAL_WORLDS, POLICIES_DIR
+from agents.study.results_doc import ALGO_NAMES, episodes_figure
+from launch.atomic import write_bytes_atomic
+from launch.procs import module, start, stop_all
+from launch.watch import SERVER_IDLE_EXIT_S, ChildFailedError, wait_until_serving
+
+SCENARIO, AGENTS = "wargame", 3
+"""The task pictured: the 3-UAV wargame."""
+TASK = f"{SCENARIO}{AGENTS}"
+"""Its name in ``policies/best.json``."""
+EVAL_SEED = 12345
+"""Layout seed of every evaluation (``acs-eval --seed``, the scripted references too)."""
+DEFAULT_OUT = Path("docs/figures") / episodes_figure(SCENARIO, AGENTS)
+"""Where the picture goes by default (``docs/results.md`` shows it)."""
+OLD_GROUP = "wargame3-maddpg"
+"""The Table-1 policy: MADDPG trained and flown without the shield."""
+SIM = "pictures"
+"""Simulation id of the server flown."""
+UAV_COLOURS = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:cyan")
+"""Track colour of each UAV (red is the radars', green the found targets')."""
+
+
+@dataclass(frozen=True)
+class Sighting:
+    """Something that happened to one UAV on one step: a detection or an arrival."""
+
+    step: int
+    """Episode step (the index of the track point where it happened)."""
+    uav: int
+    """UAV index."""
+    other: int
+    """The radar (detection) or target (arrival) index."""
+
+
+@dataclass
+class EpisodeTrack:
+    """One world's episode from its start: layout, tracks, detections, arrivals, outcome."""
+
+    world: int
+    """World index (its first episode is the one recorded)."""
+    radars: np.ndarray
+    """(R, 3) radar positions, ENU metres."""
+    ranges: np.ndarray
+    """(R,) radar detection ranges, metres."""
+    targets: np.ndarray
+    """(T, 3) target positions, ENU metres."""
+    tracks: list[np.ndarray]
+    """Per step from the start, the (N, 3) UAV positions, ENU metres (see :attr:`track`)."""
+    found: np.ndarray
+    """(T,) which targets were found by the last recorded step."""
+    detections: list[Sighting] = field(default_factory=list)
+    """Every time a UAV entered a radar's range."""
+    arrivals: list[Sighting] = field(default_factory=list)
+    """Every target found, with the UAV credited."""
+    outcome: EpisodeRecord | None = None
+    """The evaluator's record of the episode; None while it runs (or when cut short)."""
+
+    @property
+    def track(self) -> np.ndarray:
+        """(S + 1, N, 3) UAV positions: the start, then after each step."""
+        return np.stack(self.tracks)
+
+    @property
+    def steps(self) -> int:
+        """Steps recorded."""
+        return len(self.tracks) - 1
+
+    def first_detection(self, uav: int) -> Sighting | None:
+        """Where ``uav`` was first detected, or None if it never was."""
+        return next((s for s in self.detections if s.uav == uav), None)
+
+
+def start_track(frame: Frame, world: int) -> EpisodeTrack:
+    """The record of ``world``'s episode that ``frame`` (a reset frame) starts."""
+    s = frame.state
+    return EpisodeTrack(world=world, radars=np.array(s.radar["enu"][world]),
+                        ranges=np.array(s.radar["range_m"][world], float),
+                        targets=np.array(s.target["enu"][world]),
+                        tracks=[np.array(s.uav["enu"][world])],
+                        found=np.array(s.target["found"][world], bool))
+
+
+def add_step(track: EpisodeTrack, frame: Frame, agents: tuple[str, ...]) -> None:
+    """Add ``frame``'s step of the track's world: positions, found flags, events."""
+    s, step = frame.state, track.steps + 1
+    track.tracks.append(np.array(s.uav["enu"][track.world]))
+    track.found = np.array(s.target["found"][track.world], bool)
+    for event in s.events:
+        if event["world"] != track.world:
+            continue
+        if event["kind"] == EventKind.DETECTION:
+            track.detections.append(Sighting(step, agents.index(event["uav"]), event["radar"]))
+        elif event["kind"] == EventKind.ARRIVAL:
+            track.arrivals.append(Sighting(step, agents.index(event["uav"]), event["target"]))
+
+
+def fly_episodes(backend: Backend, policy: FramePolicy, episodes: int,
+                 seed: int = EVAL_SEED, max_steps: int | None = None) -> list[EpisodeTrack]:
+    """Reset ``backend`` with ``seed`` and fly ``policy`` until worlds 0..``episodes``-1 have
+    each finished their first episode (or ``max_steps`` steps, which leaves the unfinished
+    ones without an outcome); returns their records, by world."""
+    info = backend.info.engine
+    if not 1 <= episodes <= info.n_worlds:
+        raise ValueError(f"{episodes} episodes need as many worlds; the server has "
+                         f"{info.n_worlds}")
+    frame = backend.reset(seed)
+    tracker = EpisodeTracker(info.n_targets)
+    tracker.add(frame)
+    open_tracks = {w: start_track(frame, w) for w in range(episodes)}
+    done: dict[int, EpisodeTrack] = {}
+    while open_tracks and (max_steps is None or frame.tick < max_steps):
+        frame = backend.step(*policy.act_frame(frame))
+        for track in open_tracks.values():
+            add_step(track, frame, info.agents)
+        for record in tracker.add(frame):
+            if record.world in open_tracks:
+                done[record.world] = open_tracks.pop(record.world)
+                done[record.world].outcome = record
+    done.update(open_tracks)
+    return [done[w] for w in range(episodes)]
+
+
+def policy_for(spec: str, info: EngineInfo) -> tuple[FramePolicy, str]:
+    """``planner`` or a checkpoint path as ``acs-agent`` flies it (deterministic; a
+    checkpoint with its options: shield, decision interval), and how it flies, in words.
+    Raises ``CheckpointError``."""
+    if spec == "planner":
+        return RadarAwarePlanner(info), "scripted, knows the layout"
+    learned = LearnedPolicy.from_checkpoint(spec, info)
+    hp = learned.learner.hparams
+    how = (f"radar shield, {hp.shield_margin_m:g} m margin"
+           if hp.shield_margin_m > 0 else "no shield")
+    return with_options(learned, info, train=False), f"{ALGO_NAMES.get(hp.algo, hp.algo)}, {how}"
+
+
+def default_rows(policies: Path) -> list[tuple[str, str]]:
+    """(row title, policy spec) of the picture: the planner, the best learner and the
+    Table-1 policy from ``policies``; ``FileNotFoundError`` names a missing checkpoint."""
+    best = best_group(TASK, policies)
+    if best is None:
+        raise FileNotFoundError(f"{policies / 'best.json'} names no policy for {TASK}")
+    rows = [("radar-aware planner", "planner")]
+    for title, group in ((f"best learner: {best}", best),
+                         (f"Table-1 policy: {OLD_GROUP}", OLD_GROUP)):
+        checkpoint = policies / group / "policy.pt"
+        if not checkpoint.exists():
+            raise FileNotFoundError(f"no checkpoint {checkpoint}")
+        rows.append((title, str(checkpoint)))
+    return rows
+
+
+def outcome_text(track: EpisodeTrack) -> tuple[str, str]:
+    """The episode's outcome in two parts: success and steps; targets found, UAVs detected."""
+    n_targets = len(track.targets)
+    if track.outcome is None:
+        found, detected = int(track.found.sum()), len({s.uav for s in track.detections})
+        head = f"cut at {track.steps} steps"
+    else:
+        found, detected = track.outcome.arrivals, track.outcome.detections
+        head = (f"{'SUCCESS' if track.outcome.success else 'failed'} "
+                f"in {track.outcome.steps} steps")
+    uavs = "UAV" if detected == 1 else "UAVs"
+    return head, f"{found}/{n_targets} targets found, {detected} {uavs} detected"
+
+
+def view_half_km(tracks: list[EpisodeTrack], area_m: float) -> float:
+    """Half the side of the square every panel shows, km: the area and a margin, widened
+    to every track (a UAV may leave the area), the same for all panels."""
+    reach = max(float(np.abs(t.track[..., :2]).max()) for t in tracks)
+    return max(area_m / 2.0, reach) / 1000.0 + 0.2
+
+
+def _draw_panel(ax: object, track: EpisodeTrack, area_m: float, view_km: float) -> None:
+    """One episode from above, in km: the area, radar discs, targets, tracks, markers."""
+    from matplotlib.patches import Circle, Rectangle
+
+    half = area_m / 2000.0
+    ax.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, fill=False, ls="--", lw=0.8,
+                           ec="0.5"))
+    for centre, rng in zip(track.radars[:, :2] / 1000.0, track.ranges / 1000.0, strict=True):
+        ax.add_patch(Circle(centre, rng, fc="tab:red", ec="darkred", alpha=0.18, lw=1.0))
+        ax.plot(*centre, marker="^", ms=5, color="darkred", ls="none")
+    track_km = track.track / 1000.0
+    for uav in range(track_km.shape[1]):
+        colour = UAV_COLOURS[uav % len(UAV_COLOURS)]
+        ax.plot(track_km[:, uav, 0], track_km[:, uav, 1], color=colour, lw=1.4)
+        ax.plot(*track_km[0, uav, :2], marker="s", ms=6, color=colour, mec="black", ls="none")
+        ax.plot(*track_km[-1, uav, :2], marker="o", ms=4, color=colour, mec="black", mew=0.6,
+                ls="none")
+        seen = track.first_detection(uav)
+        if seen is not None:
+            ax.plot(*track_km[seen.step, uav, :2], marker="X", ms=11, color="red",
+                    mec="black", mew=0.8, ls="none", zorder=5)
+    for target, found in zip(track.targets[:, :2] / 1000.0, track.found, strict=True):
+        ax.plot(*target, marker="*", ms=15, ls="none", zorder=4,
+                color="limegreen" if found else "white", mec="darkgreen" if found else "black",
+                mew=1.0)
+    ax.set_xlim(-view_km, view_km)
+    ax.set_ylim(-view_km, view_km)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.25)
+    ax.tick_params(labelsize=7)
+
+
+def _legend_handles(n_uavs: int) -> list[object]:
+    """Proxy artists explaining every mark of the panels."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles: list[object] = [
+        Line2D([], [], color=UAV_COLOURS[i % len(UAV_COLOURS)], lw=2, label=f"UAV {i} track")
+        for i in range(n_uavs)]
+    handles += [
+        Line2D([], [], marker="s", color="0.6", mec="black", ls="none", label="start"),
+        Line2D([], [], marker="o", ms=4, color="0.6", mec="black", ls="none",
+               label="where the episode ended"),
+        Line2D([], [], marker="X", ms=10, color="red", mec="black", ls="none",
+               label="first detected"),
+        Patch(fc="tab:red", ec="darkred", alpha=0.3, label="radar detection range"),
+        Line2D([], [], marker="*", ms=13, color="limegreen", mec="darkgreen", ls="none",
+               label="target, found"),
+        Line2D([], [], marker="*", ms=13, color="white", mec="black", ls="none",
+               label="target, not found"),
+        Line2D([], [], color="0.5", ls="--", lw=0.8, label="10 km area"),
+    ]
+    return handles
+
+
+def plot_episodes(rows: list[tuple[str, list[EpisodeTrack]]], area_m: float = 10_000.0,
+                  title: str = "") -> bytes:
+    """PNG of a grid of top-down panels: one row per (label, episodes), one column per
+    episode; each panel titled with the episode's outcome."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n_cols = max(len(episodes) for _, episodes in rows)
+    view_km = view_half_km([t for _, episodes in rows for t in episodes], area_m)
+    fig, axes = plt.subplots(len(rows), n_cols, squeeze=False, layout="constrained",
+                             figsize=(3.6 * n_cols + 0.8, 3.9 * len(rows) + 0.8))
+    for r, (label, episodes) in enumerate(rows):
+        for c in range(n_cols):
+            ax = axes[r][c]
+            if c >= len(episodes):
+                ax.set_visible(False)
+                continue
+            _draw_panel(ax, episodes[c], area_m, view_km)
+            head, tail = outcome_text(episodes[c])
+            ax.set_title(f"layout {c + 1}: {head}\n{tail}", fontsize=8.5)
+            if r == len(rows) - 1:
+                ax.set_xlabel("east, km", fontsize=8)
+            if c == 0:
+                ax.set_ylabel(f"{label}\n\nnorth, km", fontsize=9)
+    n_uavs = max(len(e.tracks[0]) for _, episodes in rows for e in episodes)
+    fig.legend(handles=_legend_handles(n_uavs), loc="outside lower center", ncol=6,
+               fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=90)
+    plt.close(fig)
+    return to_palette(buffer.getvalue())
+
+
+def to_palette(png: bytes, colours: int = 256) -> bytes:
+    """``png`` with a palette of ``colours`` colours: about a third of the bytes, looks the
+    same (as ``scripts/viewer_screenshot.py`` keeps its picture small enough to commit)."""
+    from PIL import Image
+
+    out = io.BytesIO()
+    Image.open(io.BytesIO(png)).convert("RGB").quantize(
+        colors=colours, method=Image.Quantize.MEDIANCUT).save(out, format="PNG", optimize=True)
+    return out.getvalue()
+
+
+@contextlib.contextmanager
+def served(worlds: int, seed: int = EVAL_SEED) -> Iterator[Client]:
+    """A lockstep client of a ``wargame`` server of ``worlds`` worlds started for the block
+    (a child process on a free loopback endpoint), stopped afterwards."""
+    endpoint = free_loopback_endpoint()
+    server = start(module(
+        "sim_server", "--listen", endpoint, "--sim", SIM, "--scenario", SCENARIO,
+        "--agents", str(AGENTS), "--worlds", str(worlds), "--seed", str(seed),
+        "--command-timeout", "60", "--idle-exit", str(SERVER_IDLE_EXIT_S),
+        "--log-level", "WARNING"))
+    clients: list[Client] = []
+
+    def answers() -> bool:
+        try:
+            clients.append(Client(sim=SIM, connect=endpoint, agent="pictures", timeout_s=2.0))
+        except (GatewayTimeoutError, RouterUnreachableError):
+            return False
+        return True
+
+    try:
+        wait_until_serving(server, answers)
+        client = clients[0]
+        client.timeout_s = 60.0
+        with client:
+            yield client
+    finally:
+        stop_all([server])
+
+
+def fly_rows(specs: list[tuple[str, str]], episodes: int, worlds: int = EVAL_WORLDS,
+             seed: int = EVAL_SEED, max_steps: int | None = None
+             ) -> list[tuple[str, list[EpisodeTrack]]]:
+    """Fly every (title, policy spec) on the same layouts of one server; (label, records),
+    the label saying how the policy flies."""
+    rows = []
+    with served(worlds, seed) as client:
+        for title, spec in specs:
+            policy, how = policy_for(spec, client.info.engine)
+            rows.append((f"{title}\n({how})",
+                         fly_episodes(client, policy, episodes, seed, max_steps)))
+    return rows
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    p = argparse.ArgumentParser(prog="python -m agents.study.episode_pictures",
+                                description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="PNG to write")
+    p.add_argument("--episodes", type=int, default=6, help="evaluation layouts (columns; 6)")
+    p.add_argument("--policies", type=Path, default=POLICIES_DIR,
+                   help="folder of the shipped policies and best.json")
+    p.add_argument("--worlds", type=int, default=EVAL_WORLDS,
+                   help="worlds stepped together (the evaluation's, for its very episodes)")
+    p.add_argument("--seed", type=int, default=EVAL_SEED, help="layout seed")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="stop after this many steps (unfinished episodes are marked cut)")
+    return p
+
+
+def summary_lines(rows: list[tuple[str, list[EpisodeTrack]]]) -> list[str]:
+    """One line per pictured episode: policy, layout and outcome."""
+    lines = []
+    for label, tracks in rows:
+        name = label.replace("\n", " ")
+        lines += [f"{name}, layout {i + 1} (world {t.world}): {', '.join(outcome_text(t))}"
+                  for i, t in enumerate(tracks)]
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: fly the episodes, write the picture, print the outcomes."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.episodes < 1 or args.worlds < args.episodes:
+        parser.error("--episodes must be at least 1 and at most --worlds")
+    if args.max_steps is not None and args.max_steps < 1:
+        parser.error("--max-steps must be at least 1")
+    import torch
+
+    torch.set_num_threads(1)   # as acs-agent: the same arithmetic, the same tracks
+    try:
+        specs = default_rows(args.policies)
+        rows = fly_rows(specs, args.episodes, args.worlds, args.seed, args.max_steps)
+    except (FileNotFoundError, CheckpointError) as exc:
+        print(f"episode_pictures: error: {exc}", file=sys.stderr)
+        return 1
+    except (GatewayError, ChildFailedError, TimeoutError, subprocess.SubprocessError) as exc:
+        print(f"episode_pictures: error: flying failed: {exc}", file=sys.stderr)
+        return 1
+    png = plot_episodes(rows, title=f"{SCENARIO}, {AGENTS} UAVs: the first {args.episodes} "
+                        f"evaluation layouts (seed {args.seed}), seen from above")
+    write_bytes_atomic(args.out, png)
+    for line in summary_lines(rows):
+        print(line)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
