@@ -2,6 +2,7 @@
 
     acs-bench --json bench.json            # full run: 3 s per measurement, K = 1024
     acs-bench --quick --json /tmp/q.json   # tiny sizes and durations (the test suite's run)
+    acs-bench --scaling --json bench.json  # also bench.scaling_bench's K x N grid (minutes)
 
 Measured in one run: a bare Zenoh ping-pong of a frame-sized payload between two processes,
 lockstep over Zenoh with one world, K batched worlds over Zenoh, the same K in process (with and
@@ -27,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
-from bench import environment, measure, trainer_bench, verdict
+from bench import environment, measure, scaling_bench, trainer_bench, verdict
 from bench.phases import tick_phases
 from bench.timing import Timed
 from launch.atomic import write_json_atomic
@@ -85,6 +86,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-missing", action="store_true",
                    help="an anchor that cannot run (bare ping-pong, mpe2, VMAS) is reported as "
                    "MISSING with its reason instead of failing the run (exit 3)")
+    p.add_argument("--scaling", action="store_true",
+                   help="also run bench.scaling_bench's K x N grid in process, --seconds per "
+                   "case (takes minutes), stored under 'scaling'")
+    p.add_argument("--scaling-plot", type=Path, default=None, metavar="PATH",
+                   help="write the scaling grid's plot to PATH as PNG (implies --scaling)")
     add_zenoh_arguments(p)   # for the Zenoh runs: the server, the pong side and the client
     return p
 
@@ -97,6 +103,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     defaults = QUICK if args.quick else FULL
     args.seconds = args.seconds or defaults["seconds"]
     args.worlds = args.worlds or defaults["worlds"]
+    args.scaling = args.scaling or args.scaling_plot is not None
+    scaling_bench.check_output(parser, "--scaling-plot", args.scaling_plot)
     if args.json is not None:
         parent = args.json.parent if str(args.json.parent) else Path(".")
         if args.json.is_dir():
@@ -113,6 +121,7 @@ class Run:
         self.figures: dict[str, float | None] = dict.fromkeys(METRICS)
         self.details: dict[str, Any] = {}
         self.missing: dict[str, str] = {}
+        self.scaling: dict[str, Any] | None = None
 
     def attempt(self, what: str, body: Callable[[], None], also: tuple[str, ...] = ()) -> None:
         """Run one measurement; a failure is recorded as the reason of ``what`` and of the
@@ -189,8 +198,18 @@ def measure_all(args: argparse.Namespace) -> Run:
     for algo in trainer_bench.ALGOS:
         run.attempt(f"{algo}_updates_per_s", lambda algo=algo: _trainer(run, algo, secs))
     run.attempt("vmas_agent_steps_per_s", lambda: _vmas(run, k, secs))
+    if args.scaling:  # last: its allocator setting and big batches touch nothing else
+        run.attempt("scaling", lambda: _scaling(run, args))
     run.account()
     return run
+
+
+def _scaling(run: Run, args: argparse.Namespace) -> None:
+    """The scaling grid of :mod:`bench.scaling_bench`, ``--seconds`` per case; its plot."""
+    run.scaling = scaling_bench.run_grid(scaling_bench.Grid(budget_s=args.seconds),
+                                         ["acs-bench", *args.argv])
+    if args.scaling_plot is not None:
+        scaling_bench.write_plot(run.scaling, args.scaling_plot)
 
 
 def _trainer(run: Run, algo: str, secs: float) -> None:
@@ -225,6 +244,7 @@ def report(args: argparse.Namespace, run: Run) -> dict[str, Any]:
         **run.figures, "missing": run.missing, "anchors": list(verdict.ANCHORS),
         "ratios": verdict.ratios(run.figures), "targets": verdict.targets(run.figures),
         "details": run.details,
+        **({} if run.scaling is None else {"scaling": run.scaling}),
     }
 
 
@@ -280,6 +300,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json is not None:
         write_json_atomic(args.json, doc)  # first, so that a closed stdout cannot lose the figures
     print_table(doc)
+    if "scaling" in doc:
+        print("\n" + scaling_bench.format_report(doc["scaling"]))
     for line in verdict.complaints(run.missing, args.allow_missing):
         print(line, file=sys.stderr)
     return doc["exit_status"]

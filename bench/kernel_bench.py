@@ -17,14 +17,15 @@ the compiled step's agent-steps per second (K x N over its time). First the kern
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import statistics
 import time
-from collections.abc import Callable
 
 import numpy as np
 
-from sim_server.config import load_scenario
+from bench.timing import timings_us
+from sim_server.config import Scenario, load_scenario
 from sim_server.engine import AcsEngine
 from sim_server.kernels.step import warm_up
 from sim_server.tuning import keep_freed_memory
@@ -37,28 +38,24 @@ SEED = 7
 """Reset seed of every engine."""
 
 
-def engine_and_command(kernel: str, worlds: int, agents: int
+def wargame(agents: int, targets: int | None = None) -> Scenario:
+    """The wargame with ``agents`` UAVs and ``targets`` targets (None: as many as UAVs)."""
+    scenario = load_scenario("wargame", agents=agents)
+    if targets is None:
+        return scenario
+    return dataclasses.replace(scenario, target=dataclasses.replace(scenario.target,
+                                                                    count=targets))
+
+
+def engine_and_command(kernel: str, worlds: int, agents: int, targets: int | None = None
                        ) -> tuple[AcsEngine, np.ndarray, np.ndarray]:
-    """A reset wargame engine of ``kernel`` and a fixed command (hold speed 20 m/s, fly
-    north-east)."""
-    engine = AcsEngine(load_scenario("wargame", agents=agents), worlds, kernel=kernel)
+    """A reset wargame engine of ``kernel`` (``targets`` as in :func:`wargame`) and a fixed
+    command (hold speed 20 m/s, fly north-east)."""
+    engine = AcsEngine(wargame(agents, targets), worlds, kernel=kernel)
     engine.reset(SEED)
     velocity = np.full((worlds, agents), 20.0)
     direction = np.broadcast_to(np.array([1.0, 1.0, 0.0]), (worlds, agents, 3)).copy()
     return engine, velocity, direction
-
-
-def timings_us(body: Callable[[], object], budget_s: float, least: int = 5) -> list[float]:
-    """Microseconds of single calls of ``body`` (after one untimed call), for ``budget_s``
-    seconds and at least ``least`` calls."""
-    body()
-    times: list[float] = []
-    end = time.perf_counter() + budget_s
-    while len(times) < least or time.perf_counter() < end:
-        start = time.perf_counter()
-        body()
-        times.append((time.perf_counter() - start) * 1e6)
-    return times
 
 
 def case(worlds: int, agents: int, budget_s: float) -> dict[str, float]:

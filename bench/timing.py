@@ -51,3 +51,22 @@ def run_for(body: Callable[[], object], seconds: float, warmup: int = 3,
         if record:
             latencies.append((now - before) * 1e6)
     return Timed(count, now - start, tuple(latencies))
+
+
+def timings_us(body: Callable[[], object], budget_s: float, least: int = 5,
+               before: Callable[[], object] | None = None) -> list[float]:
+    """Microseconds of single calls of ``body`` (after one untimed call), for ``budget_s``
+    seconds and at least ``least`` calls; ``before``, when given, runs untimed before each
+    call (to keep the state steady, e.g. a reset before an episode would end)."""
+    prepare = before or (lambda: None)
+    prepare()
+    body()
+    clock = time.perf_counter
+    times: list[float] = []
+    end = clock() + budget_s
+    while len(times) < least or clock() < end:
+        prepare()
+        start = clock()
+        body()
+        times.append((clock() - start) * 1e6)
+    return times
