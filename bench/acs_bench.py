@@ -3,6 +3,7 @@
     acs-bench --json bench.json            # full run: 3 s per measurement, K = 1024
     acs-bench --quick --json /tmp/q.json   # tiny sizes and durations (the test suite's run)
     acs-bench --scaling --json bench.json  # also bench.scaling_bench's K x N grid (minutes)
+    acs-bench --cpus same --json b.json    # both ends of each Zenoh run on one CPU
 
 Measured in one run: a bare Zenoh ping-pong of a frame-sized payload between two processes,
 lockstep over Zenoh with one world, K batched worlds over Zenoh, the same K in process (with and
@@ -30,6 +31,7 @@ from typing import Any
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from bench import environment, measure, scaling_bench, trainer_bench, verdict
 from bench.phases import tick_phases
+from bench.placement import PLACEMENTS
 from bench.timing import Timed
 from launch.atomic import write_json_atomic
 
@@ -91,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "case (takes minutes), stored under 'scaling'")
     p.add_argument("--scaling-plot", type=Path, default=None, metavar="PATH",
                    help="write the scaling grid's plot to PATH as PNG (implies --scaling)")
+    p.add_argument("--cpus", choices=PLACEMENTS, default="any",
+                   help="where the two processes of the ping-pong, lockstep and batched runs "
+                   "go: any (the scheduler decides, default), same (one CPU) or split (one "
+                   "each); see bench/placement.py")
     add_zenoh_arguments(p)   # for the Zenoh runs: the server, the pong side and the client
     return p
 
@@ -157,23 +163,24 @@ def measure_all(args: argparse.Namespace) -> Run:
     options = zenoh_options(args)
     link = measure.Link(server=options, client=options)
     size = measure.frame_size()
+    where = args.cpus
     run.details.update(frame_bytes=size, worlds=k, agents=n, seconds=secs,
-                       scenario=measure.SCENARIO)
+                       scenario=measure.SCENARIO, cpus=where)
 
     def raw() -> None:
         fifo = run.timed("raw_zenoh_roundtrips_per_s",
-                         measure.raw_pingpong(size, secs, "fifo", link))
-        queued = measure.raw_pingpong(size, secs, "queue", link)
+                         measure.raw_pingpong(size, secs, "fifo", link, where))
+        queued = measure.raw_pingpong(size, secs, "queue", link, where)
         run.details.update(raw_zenoh_p50_us=fifo.p50_us,
                            raw_zenoh_queue_roundtrips_per_s=queued.rate,
                            raw_zenoh_queue_p50_us=queued.p50_us)
 
     def lockstep() -> None:
-        t = run.timed("lockstep_steps_per_s", measure.served(1, secs, link))
+        t = run.timed("lockstep_steps_per_s", measure.served(1, secs, link, placement=where))
         run.details["lockstep_p50_us"] = t.p50_us
 
     def batched() -> None:
-        t = run.timed("batched_agent_steps_per_s", measure.served(k, secs, link),
+        t = run.timed("batched_agent_steps_per_s", measure.served(k, secs, link, placement=where),
                       scale=k * n)
         run.details.update(batched_ticks_per_s=t.rate, batched_p50_us=t.p50_us)
 

@@ -36,7 +36,7 @@ def run_bench(*args: str) -> subprocess.CompletedProcess:
 
 def test_quick_run_reports_every_figure(tmp_path: Path) -> None:
     out = tmp_path / "bench.json"
-    proc = run_bench("--quick", "--json", str(out))
+    proc = run_bench("--quick", "--cpus", "same", "--json", str(out))
     doc = json.loads(out.read_text())
     assert proc.returncode == 0, (doc.get("missing"), proc.stderr[-4000:])
     assert doc["missing"] == {} and doc["exit_status"] == 0
@@ -46,7 +46,7 @@ def test_quick_run_reports_every_figure(tmp_path: Path) -> None:
     for name, target in doc["targets"].items():
         assert target["result"] in ("PASS", "MISS"), name
     assert set(doc["ratios"]) == {"lockstep_over_raw", "lockstep_over_mpe2", "batched_over_vmas"}
-    assert doc["details"]["frame_bytes"] > 0
+    assert doc["details"]["frame_bytes"] > 0 and doc["details"]["cpus"] == "same"
     assert set(doc["details"]["phases_us"]) >= {"1"}
     for algo in ALGOS:
         trainer = doc["details"]["trainer"][algo]
@@ -63,6 +63,7 @@ def test_quick_run_reports_every_figure(tmp_path: Path) -> None:
     (("--worlds", "many"), "--worlds"),
     (("--json", "/nonexistent-folder/bench.json"), "does not exist"),
     (("--frobnicate",), "unrecognized arguments"),
+    (("--cpus", "all"), "--cpus"),
 ])
 def test_bad_flags_are_refused(flags: tuple[str, ...], message: str) -> None:
     proc = run_bench(*flags)
