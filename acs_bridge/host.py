@@ -363,6 +363,10 @@ class Host:
 
     def close(self) -> None:
         """Undeclare everything this host declared (the session stays open)."""
+        pool = self._frame_out.pool
+        if pool.shared or pool.full:
+            log.info("frames put through shared memory: %d, as plain bytes: %d (%d of them "
+                     "because the pool was full)", pool.shared, pool.plain, pool.full)
         if self._token is not None:
             self._token.undeclare()
         for entity in (*self._declared, self._frames, self._monitor, self._errors):

@@ -45,9 +45,11 @@ SHM_THRESHOLD = 64 * 1024
 Below this the copy into the segment and the buffer bookkeeping cost about what the network
 path costs; a 4-UAV frame of one world is ~2.5 KB, one of 1024 worlds ~1.55 MB."""
 
-POOL_FRAMES = 4
-"""Payloads of the first large size the pool holds at once: one being written, one or two
-still read by subscribers, one spare."""
+POOL_FRAMES = 8
+"""Payloads of the first large size the pool holds at once. A buffer comes back to the pool
+some time after its subscribers have read it, not at once: in lockstep at K = 1024 (one
+frame in flight at a time) a pool of 4 found no free buffer for 7 of 300 frames, one of 8
+for 2 of 600 (those went as plain bytes)."""
 
 POOL_HEADROOM = 1.5
 """Each of the :data:`POOL_FRAMES` slots is this many times the first large payload, so that

@@ -71,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 description="Per-phase time of a lockstep tick, measured in "
                                             "the real two-process loop.")
     p.add_argument("--ticks", type=positive_int, default=3000, help="timed ticks (3000)")
+    p.add_argument("--worlds", type=positive_int, default=1,
+                   help="K, worlds stepped together (default 1)")
     p.add_argument("--cpus", choices=PLACEMENTS, default="any",
                    help="where the server and the client run (default: any)")
     p.add_argument("--no-pingpong", action="store_true",
@@ -79,13 +81,15 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def traced_loop(n_ticks: int, cpus: str) -> tuple[np.ndarray, float]:
-    """(per-tick mark times, timed-window seconds) of ``n_ticks`` lockstep ticks."""
+def traced_loop(n_ticks: int, cpus: str, worlds: int = 1) -> tuple[np.ndarray, float]:
+    """(per-tick mark times, timed-window seconds) of ``n_ticks`` lockstep ticks of
+    ``worlds`` worlds."""
     endpoint = free_loopback_endpoint("tcp")
     with tempfile.TemporaryDirectory(prefix="acs-budget-") as folder, placed(cpus) as where:
         marks_path = os.path.join(folder, "server.npz")
         args = module("bench.traced_server", marks_path, "--listen", endpoint, "--sim", "budget",
                       "--scenario", SCENARIO, "--agents", str(AGENTS), "--seed", str(SEED),
+                      "--worlds", str(worlds),
                       "--log-level", "WARNING")
         where.pin_server()
         with running(args, stdout=subprocess.DEVNULL) as proc:
@@ -98,8 +102,8 @@ def traced_loop(n_ticks: int, cpus: str) -> tuple[np.ndarray, float]:
                 tracer.remove()
                 raise
             try:
-                velocity, direction = fixed_command(1)
-                for _ in range(WARMUP_TICKS):
+                velocity, direction = fixed_command(worlds)
+                for _ in range(min(WARMUP_TICKS, n_ticks)):
                     client.step(velocity, direction)
                 tracer.marks.clear()
                 start = time.perf_counter()
@@ -136,18 +140,19 @@ def budget(rows: np.ndarray) -> list[dict[str, Any]]:
 
 def measure(args: argparse.Namespace) -> dict[str, Any]:
     """Every figure of one run, as the JSON document."""
-    rows, seconds = traced_loop(args.ticks, args.cpus)
+    rows, seconds = traced_loop(args.ticks, args.cpus, args.worlds)
     if len(rows) < args.ticks // 2:
         raise RuntimeError(f"only {len(rows)} of {args.ticks} ticks had every mark in order")
     totals = (rows[:, -1] - rows[:, 0]) * 1e6
     doc: dict[str, Any] = {
-        "cpus": args.cpus, "ticks": args.ticks, "complete_ticks": len(rows),
+        "cpus": args.cpus, "worlds": args.worlds, "ticks": args.ticks, "complete_ticks": len(rows),
         "steps_per_s": args.ticks / seconds, "tick_p50_us": float(np.median(totals)),
         "tick_mean_us": float(totals.mean()),
         "phases": budget(rows), "load_average": list(os.getloadavg()),
         "usable_cpus": len(os.sched_getaffinity(0)), "argv": sys.argv}
     if not args.no_pingpong:
-        timed = raw_pingpong(frame_size(), 2.0, pattern="queue", placement=args.cpus)
+        timed = raw_pingpong(frame_size(args.worlds), 2.0, pattern="queue",
+                             placement=args.cpus)
         doc["pingpong_roundtrips_per_s"] = timed.rate
         doc["pingpong_p50_us"] = timed.p50_us
     return doc
@@ -155,13 +160,14 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
 
 def print_report(doc: dict[str, Any]) -> None:
     """The per-phase table and the totals, on stdout."""
-    print(f"lockstep tick, 1 world x {AGENTS} UAVs, CPUs: {doc['cpus']}, "
+    print(f"lockstep tick, {doc['worlds']} world(s) x {AGENTS} UAVs, CPUs: {doc['cpus']}, "
           f"{doc['complete_ticks']} ticks")
     print(f"{'phase':<52} {'p50 us':>8} {'mean us':>8}")
     for phase in doc["phases"]:
         print(f"{phase['phase']:<52} {phase['p50_us']:>8.1f} {phase['mean_us']:>8.1f}")
     print(f"{'tick (send to hand-over), p50':<52} {doc['tick_p50_us']:>8.1f}")
     print(f"{'lockstep steps/s (traced)':<52} {doc['steps_per_s']:>8.0f}")
+    print(f"{'agent-steps/s (traced)':<52} {doc['steps_per_s'] * doc['worlds'] * AGENTS:>8.0f}")
     if "pingpong_roundtrips_per_s" in doc:
         print(f"{'bare Zenoh ping-pong round trips/s (p50 us)':<52} "
               f"{doc['pingpong_roundtrips_per_s']:>8.0f} ({doc['pingpong_p50_us']:.0f})")

@@ -82,10 +82,11 @@ def wargame_stepper(worlds: int, agents: int = AGENTS) -> Stepper:
     return stepper
 
 
-def frame_size() -> int:
-    """Bytes of a real 1-world 4-UAV wargame frame (after one step with the fixed command)."""
-    stepper = wargame_stepper(1)
-    velocity, direction = fixed_command(1)
+def frame_size(worlds: int = 1) -> int:
+    """Bytes of a real ``worlds``-world 4-UAV wargame frame (after one step with the fixed
+    command)."""
+    stepper = wargame_stepper(worlds)
+    velocity, direction = fixed_command(worlds)
     frame = stepper.step(Command("bench", 0, stepper.engine.info.agents, velocity, direction))
     return len(frame.to_bytes())
 
