@@ -49,20 +49,10 @@ from bench.placement import PLACEMENTS, placed
 from bench.tracing import CLIENT_MARKS, PHASES, Tracer, load_marks, ticks
 from launch.atomic import write_bytes_atomic
 from launch.procs import check_alive, module, running
+from sim_server.cli import positive_int
 
 WARMUP_TICKS = 300
 """Ticks stepped before the timed ones (imports, caches, Zenoh's first routes)."""
-
-
-def positive_int(text: str) -> int:
-    """An argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:

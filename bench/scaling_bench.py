@@ -49,7 +49,7 @@ from bench import environment
 from bench.kernel_bench import SEED, WORLDS, engine_and_command
 from bench.timing import timings_us
 from launch.atomic import write_bytes_atomic, write_json_atomic
-from sim_server.cli import positive_float, positive_int
+from sim_server.cli import non_negative_int, positive_float, positive_int
 from sim_server.config import ScenarioError
 from sim_server.engine import AcsEngine
 from sim_server.kernels.step import warm_up
@@ -394,17 +394,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=Path, default=None, metavar="PATH",
                    help="write the log-log plot to PATH as PNG (atomically)")
     return p
-
-
-def non_negative_int(text: str) -> int:
-    """An argparse type: an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be at least 0, got {value}")
-    return value
 
 
 def main(argv: list[str] | None = None) -> int:
