@@ -9,7 +9,7 @@ little-endian bytes, C order). ``docs/protocol.md`` is the full specification.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import msgpack
@@ -150,6 +150,44 @@ def decode(payload: bytes, expected_kind: str | None = None) -> dict[str, Any]:
         raise ProtocolError("bad_kind", f"expected a {expected_kind!r} message, got "
                             f"{short_repr(kind)}")
     return message
+
+
+def packed(value: Any) -> bytes:
+    """The msgpack bytes :func:`encode` writes for a plain ``value`` (a key, a number)."""
+    return msgpack.packb(value, use_bin_type=True)
+
+
+def map_header(size: int) -> bytes:
+    """The bytes that open a msgpack map of ``size`` entries (the entries follow)."""
+    return msgpack.Packer().pack_map_header(size)
+
+
+def blob_header(dtype: np.dtype, shape: Sequence[int]) -> bytes:
+    """The bytes :func:`encode` writes for a typed blob of ``dtype`` and ``shape`` before its
+    data: a reader that finds them knows the blob's dtype, shape and byte length at once."""
+    size = math.prod(shape) * dtype.itemsize
+    blob = packed({"dtype": _DTYPE_NAMES[dtype], "shape": list(shape), "data": bytes(size)})
+    return blob[:len(blob) - size]
+
+
+def unpack_values(payload: bytes, start: int, count: int, stop: int) -> tuple[list[Any], int]:
+    """The ``count`` msgpack values that follow each other from ``payload[start]``, decoded
+    as :func:`decode` does (typed blobs become arrays), and the offset after the last.
+
+    Reads no further than ``stop``; raises (msgpack's errors, :class:`ProtocolError`) where
+    the bytes are not such values (``OutOfData`` where they run past ``stop``).
+    """
+    unpacker = msgpack.Unpacker(object_hook=_from_wire, raw=False, strict_map_key=True)
+    unpacker.feed(memoryview(payload)[start:stop])
+    values = [unpacker.unpack() for _ in range(count)]
+    return values, start + unpacker.tell()
+
+
+def unpack_exact(payload: bytes, start: int, stop: int) -> Any:
+    """The one msgpack value that fills ``payload[start:stop]`` exactly, decoded as
+    :func:`decode` does; raises (msgpack's errors, :class:`ProtocolError`) otherwise."""
+    return msgpack.unpackb(payload[start:stop], object_hook=_from_wire, raw=False,
+                           strict_map_key=True)
 
 
 def _unpack_plain(payload: bytes) -> Any:
