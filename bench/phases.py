@@ -2,9 +2,11 @@
 
 The phases are what a lockstep tick does on each side: the server decodes and validates the
 command, steps the engine, builds and encodes the frame; the client decodes the frame and
-encodes its next command. ``lla_pyproj`` is the part of the engine step spent in PROJ turning
-every UAV's ECEF position into latitude/longitude/height; ``reset_all_worlds`` is one reset of
-every world at once (what happens every ``max_steps`` ticks when all episodes run to the limit).
+encodes its next command (``frame_decode`` is the eager decoder, ``frame_read`` what a
+client runs: the lazy, checked :func:`~acs_bridge.validate.read_frame`). ``lla_pyproj`` is
+the part of the engine step spent in PROJ turning every UAV's ECEF position into
+latitude/longitude/height; ``reset_all_worlds`` is one reset of every world at once (what
+happens every ``max_steps`` ticks when all episodes run to the limit).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 
 from acs_bridge.geodesy import ecef_to_lla
 from acs_bridge.messages import Command, command_from_bytes, frame_from_bytes
+from acs_bridge.validate import read_frame
 from bench.measure import SEED, fixed_command, wargame_stepper
 
 REPEATS = 5
@@ -64,6 +67,7 @@ def tick_phases(worlds: int, budget_s: float = 0.5) -> dict[str, float]:
         "stepper_tick": staged_step,
         "frame_encode": frame.to_bytes,
         "frame_decode": lambda: frame_from_bytes(frame_bytes),
+        "frame_read": lambda: read_frame(frame_bytes, engine.info),
         "command_encode": lambda: command.to_bytes("bench"),
     }
     out = {name: round(best_us(body, budget_s / len(phases)), 1)
