@@ -17,7 +17,8 @@ def test_matrix_covers_the_issue_and_its_commands_parse() -> None:
     names = {r.name for r in runs}
     assert {f"wargame3-{a}-s{s}" for a in ("maddpg", "mardpg") for s in (0, 1, 2)} <= names
     assert {"wargame4-maddpg-s0", "wargame4-mardpg-s0", "spread3-mardpg-s0",
-            "wargame3-mardpg-s0-continued", "wargame4-mardpg-s0-continued"} <= names
+            "wargame3-mardpg-s0-continued", "wargame4-mardpg-s0-continued",
+            "wargame_po3-maddpg-s0", "wargame_po3-mardpg-s0"} <= names
     assert len(names) == len(runs)
     for run in runs:
         train = train_app.build_parser().parse_args(run.train_command()[1:])
@@ -26,7 +27,7 @@ def test_matrix_covers_the_issue_and_its_commands_parse() -> None:
             assert train.minutes == 30 - 12 and str(train.resume).endswith(
                 f"{run.continues}/policy.pt")
         else:
-            assert train.minutes == (4 if run.scenario == "spread" else 12)
+            assert train.minutes == {"spread": 4, "wargame_po": 30}.get(run.scenario, 12)
             assert train.resume is None
         evaluated = eval_app.build_parser().parse_args(run.eval_command()[1:])
         assert evaluated.episodes == 1000
