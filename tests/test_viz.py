@@ -182,7 +182,10 @@ def test_recording_matches_the_frames_the_server_sent(start_server, endpoint: st
 def test_a_stalled_visualiser_does_not_stop_lockstep(start_server, endpoint: str,
                                                      tmp_path: Path, procs: list[Proc]) -> None:
     sim, save = "viz2", tmp_path / "stalled.rrd"
-    start_server(endpoint, "--scenario", "wargame", "--agents", "4", sim=sim)
+    # a history with room to spare: the driver steps on while the visualiser catches up, and
+    # under load the default 16384 frames were evicted before it asked for them (CI, load 4)
+    start_server(endpoint, "--scenario", "wargame", "--agents", "4", "--history-frames",
+                 "65536", "--history-mb", "256", sim=sim)
     with Client(sim=sim, connect=endpoint, agent="driver", timeout_s=5.0) as client:
         info = client.info.engine
         velocity = np.full((1, info.n_agents), info.v_min)
