@@ -39,7 +39,7 @@ CONTINUED = (("wargame", 3, "mardpg"), ("wargame", 4, "mardpg"))
 """Runs whose seed 0 is resumed to the 30 minutes: fast-MARDPG, whose updates cost more."""
 PARTIAL = ("wargame_po", 3)
 """Issue 13 part 3's task where memory should matter: the 3-UAV wargame with radars seen only
-within a sensing range; MADDPG and fast-MARDPG get the full 30 minutes each."""
+within a sensing range; MADDPG and fast-MARDPG get the full 30 minutes each (seeds 0, 1)."""
 EVAL_EPISODES = 1000
 """Episodes of each evaluation (the issue's 1000)."""
 EVAL_WORLDS = 32
@@ -107,11 +107,12 @@ class Run:
 
 def default_runs(minutes: float = 12.0, spread_minutes: float = 5.0) -> list[Run]:
     """The issue's matrix: wargame with 3 UAVs (3 seeds each), with 4 (1 seed each), spread;
-    and the partially observed wargame (:data:`PARTIAL`, seed 0, 30 minutes each)."""
+    and the partially observed wargame (:data:`PARTIAL`, seeds 0 and 1, 30 minutes each)."""
     runs = [Run("wargame", 3, algo, seed, minutes)
             for seed in (0, 1, 2) for algo in ("mardpg", "maddpg")]
     runs += [Run("wargame", 4, algo, 0, minutes) for algo in ("mardpg", "maddpg")]
-    runs += [Run(*PARTIAL, algo, 0, MAX_MINUTES) for algo in ("mardpg", "maddpg")]
+    runs += [Run(*PARTIAL, algo, seed, MAX_MINUTES)
+             for seed in (0, 1) for algo in ("mardpg", "maddpg")]
     runs += [Run("spread", 3, algo, 0, spread_minutes) for algo in ("mardpg", "maddpg")]
     if minutes < MAX_MINUTES:   # what the issue's full 30 minutes buy: seed 0 continued
         runs += [Run(scenario, agents, algo, 0, MAX_MINUTES - minutes,
