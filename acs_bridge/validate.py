@@ -6,7 +6,7 @@ radars, T targets, D observation values, docs/protocol.md section 4.3) and that 
 is well formed, so a consumer can index a frame it accepted without a further check.
 :func:`read_frame` does both, and refuses a payload over the frame cap before decoding.
 
-:func:`read_frame` first tries the frame's :class:`~acs_bridge.messages.FrameLayout` for
+:func:`read_frame` first tries the frame's :class:`~acs_bridge.frame_layout.FrameLayout` for
 ``info``: a frame laid out as the built-in engines write it is then checked from its bytes
 (every blob's dtype, shape and length, every field's type, every event) and its arrays are
 built only when first read. Any other payload is decoded eagerly, as before, and accepted
@@ -22,7 +22,8 @@ import numpy as np
 
 from acs_bridge.engine import EngineInfo
 from acs_bridge.events import check_event
-from acs_bridge.messages import Frame, FrameLayout, frame_from_bytes
+from acs_bridge.frame_layout import FrameLayout
+from acs_bridge.messages import Frame, frame_from_bytes
 from acs_bridge.schema import ProtocolError
 
 _T = TypeVar("_T")
@@ -122,7 +123,7 @@ def read_frame(payload: bytes, info: EngineInfo, max_bytes: int = 0,
     """Decode and check one frame payload against ``info``; any fault is a
     :class:`ProtocolError` (``too_large`` for a payload over ``max_bytes``, when not 0).
 
-    With ``lazy`` a frame in ``info``'s :class:`~acs_bridge.messages.FrameLayout` is checked
+    With ``lazy`` a frame in ``info``'s :class:`~acs_bridge.frame_layout.FrameLayout` is checked
     from its bytes and its arrays are built on first read; ``lazy`` False decodes every
     frame at once. Either way the same payloads are accepted, with the same contents.
     """

@@ -1,7 +1,7 @@
 """Lazily read frames equal eagerly decoded ones, and refuse exactly what those refuse.
 
 ``read_frame`` reads a frame laid out as the built-in engines write it through its
-:class:`~acs_bridge.messages.FrameLayout` (arrays built on first read) and decodes any other
+:class:`~acs_bridge.frame_layout.FrameLayout` (arrays built on first read) and decodes any other
 payload eagerly. Real frames (K = 1 and K = 1024, reset and stepped, with every kind of
 event) must give the same arrays, bit for bit, and the same events both ways; any damage to
 a real frame must be refused with the same code and reason both ways, or accepted both ways
@@ -25,8 +25,9 @@ from acs_bridge import events
 from acs_bridge.client import GatewayError
 from acs_bridge.engine import EngineInfo, StepResult
 from acs_bridge.events import EventKind
+from acs_bridge.frame_layout import LazyStepResult
 from acs_bridge.local import LocalBackend
-from acs_bridge.messages import Command, Frame, LazyStepResult
+from acs_bridge.messages import Command, Frame
 from acs_bridge.schema import ProtocolError, blob_header, packed
 from acs_bridge.validate import read_frame
 from agents.policies.scripted import GreedyPolicy
