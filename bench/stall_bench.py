@@ -46,6 +46,10 @@ KINDS = ("observer", "evaluator", "viz", "trainer", "frame-key")
 """Observer kinds, in the order they run."""
 GOAL = 0.9
 """The issue's goal: lockstep keeps at least this share of its rate."""
+HOLD_S = 600.0
+"""The server's command timeout: once the agent is stopped the server must not step on its
+own (after 5 s, the default, it would) while the observer catches up, or the count of frames
+published, read when the agent stopped, would fall short of what the observer got."""
 TRAINER_SETS = ["--set", "batch_size=64", "--set", "warmup_steps=200", "--set",
                 "buffer_size=5000"]
 
@@ -165,7 +169,7 @@ def run_kind(kind: str, warm_s: float, stop_s: float, folder: Path,
     out = folder / {"viz": f"{kind}.rrd", "trainer": kind}.get(kind, f"{kind}.json")
     server = Child(module("sim_server", "--listen", endpoint, "--sim", SIM, "--scenario",
                           "wargame", "--agents", "3", "--log-level", "WARNING",
-                          *server_args))
+                          "--command-timeout", str(HOLD_S), *server_args))
     argv, ready = observer_command(kind, endpoint, out, observer_args)
     observer = Child(argv, stream="stdout" if kind in ("trainer", "evaluator") else "stderr")
     agent = None

@@ -43,9 +43,10 @@ def stopped(kind: str, folder: Path, warm_s: float = 2.0,
 
 def test_a_stopped_observer_keeps_pace_and_recovers_every_frame(tmp_path: Path) -> None:
     result = stopped("observer", tmp_path)
-    assert result["ratio"] >= STALL_RATIO, result
-    assert result["exact"] and result["missing"] == 0 and result["lost_frames"] == 0, result
-    assert result["frames"] == result["published"], result
+    said = json.dumps(result)            # whole: pytest shortens a dict in its message
+    assert result["ratio"] >= STALL_RATIO, said
+    assert result["exact"] and result["missing"] == 0 and result["lost_frames"] == 0, said
+    assert result["frames"] == result["published"], said
 
 
 def test_a_stopped_subscriber_of_a_lossless_key_stalls_lockstep(tmp_path: Path) -> None:
@@ -56,9 +57,10 @@ def test_a_stopped_subscriber_of_a_lossless_key_stalls_lockstep(tmp_path: Path) 
 
 def test_what_the_history_no_longer_holds_is_reported_exactly(tmp_path: Path) -> None:
     result = stopped("observer", tmp_path, warm_s=1.0, server_args=("--history-frames", "100"))
-    assert result["ratio"] >= STALL_RATIO, result
-    assert result["lost_frames"] > 0 and result["exact"], result  # got + lost = published
-    assert result["frames"] + result["lost_frames"] == result["published"], result
+    said = json.dumps(result)
+    assert result["ratio"] >= STALL_RATIO, said
+    assert result["lost_frames"] > 0 and result["exact"], said  # got + lost = published
+    assert result["frames"] + result["lost_frames"] == result["published"], said
 
 
 def test_episode_0_is_evaluated_when_frame_0_came_before_the_evaluator(
