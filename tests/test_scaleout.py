@@ -67,6 +67,12 @@ def fed_by_every_sim(line: str) -> bool:
         sims.get(sim, {}).get("transitions", 0) > 0 for sim in SIMS)
 
 
+def newest_version(agent_log: Path) -> int:
+    """The newest weights version an agent's log says it uses (-1: none yet)."""
+    text = agent_log.read_text() if agent_log.exists() else ""
+    return max((int(v) for v in re.findall(r"weights version (\d+) in use", text)), default=-1)
+
+
 def test_one_trainer_learns_from_three_servers_through_a_router(
         procs: list[subprocess.Popen], tmp_path: Path) -> None:
     router = free_loopback_endpoint()
@@ -89,8 +95,10 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
                 "agents.apps.agent", "--sim", sim, "--connect", connect, "--agent", f"a{sim}",
                 "--train", "--idle-timeout", "60"), stdout=log, stderr=subprocess.STDOUT))
     # the agents start one after another: stop the trainer once every sim has fed it and
-    # it has updated (a fixed --updates count could be reached before the last agent starts)
-    wait_for_line(trainer, fed_by_every_sim, timeout_s=100)
+    # every agent flies with published weights (a fixed --updates count could be reached
+    # before the last agent starts, and an agent started last may not have had weights yet)
+    wait_for_line(trainer, lambda line: fed_by_every_sim(line) and all(
+        newest_version(log) > 0 for log in logs.values()), timeout_s=150)
     trainer.send_signal(signal.SIGTERM)
     output, _ = trainer.communicate(timeout=60)
     assert trainer.returncode == 0, output
@@ -106,9 +114,7 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
     assert ckpt.meta["sims"] == list(SIMS)
     stop_all(procs)
     for sim in SIMS:
-        versions = [int(v) for v in re.findall(r"weights version (\d+) in use",
-                                                logs[sim].read_text())]
-        assert versions and max(versions) > 0, (sim, logs[sim].read_text()[-2000:])
+        assert newest_version(logs[sim]) > 0, (sim, logs[sim].read_text()[-2000:])
 
 
 def test_trainer_refuses_a_sim_named_twice() -> None:
