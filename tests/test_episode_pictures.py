@@ -74,10 +74,10 @@ def test_bad_flags_exit_2(argv: list[str]) -> None:
 
 
 def test_a_missing_checkpoint_is_said(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    assert ep.main(["--policies", str(tmp_path), "--out", str(tmp_path / "x.png")]) == 1
+    assert ep.main(["--policies", str(tmp_path), "--out", str(tmp_path / "x.png")]) == 2
     assert "names no policy for wargame3" in capsys.readouterr().err
     (tmp_path / "best.json").write_text(json.dumps({"wargame3": "gone"}))
-    assert ep.main(["--policies", str(tmp_path), "--out", str(tmp_path / "x.png")]) == 1
+    assert ep.main(["--policies", str(tmp_path), "--out", str(tmp_path / "x.png")]) == 2
     assert f"no checkpoint {tmp_path / 'gone' / 'policy.pt'}" in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
 

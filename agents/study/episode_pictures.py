@@ -23,8 +23,8 @@ Each episode's record (:class:`EpisodeTrack`) holds every UAV's ENU track, the r
 their ranges, the targets and which were found, where each UAV was detected and when each
 target was found; its outcome is the evaluator's (:class:`~agents.study.metrics.EpisodeTracker`).
 :func:`plot_episodes` draws a grid (rows: policies, columns: episodes) as a PNG, written
-atomically. Exit status: 0 with the picture written; 1 when a checkpoint is missing or
-flying failed; 2 for bad flags.
+atomically. Exit status: 0 with the picture written; 1 when flying failed; 2 for bad flags
+or a missing or unusable checkpoint (as ``acs-eval``).
 """
 
 from __future__ import annotations
@@ -415,7 +415,7 @@ def main(argv: list[str] | None = None) -> int:
         rows = fly_rows(specs, args.episodes, args.worlds, args.seed, args.max_steps)
     except (FileNotFoundError, CheckpointError) as exc:
         print(f"episode_pictures: error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     except (GatewayError, ChildFailedError, TimeoutError, subprocess.SubprocessError) as exc:
         print(f"episode_pictures: error: flying failed: {exc}", file=sys.stderr)
         return 1
