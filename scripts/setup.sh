@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Set up everything on a fresh machine: a virtual environment in .venv with the CPU build of
-# torch 2.13.0 (installed first, so nothing pulls a CUDA build) and this project with its dev
-# and bench extras, every package at the version constraints.txt pins (the versions the tests
-# passed with; refresh: docs/deploy.md#pinned-versions). Safe to run again: it installs what is
-# missing and moves any package that drifted back to its pin.
+# torch 2.13.0 (installed first, so nothing pulls a CUDA build) and this project with its dev,
+# bench, bluesky and peers extras, every package at the version constraints.txt pins (the
+# versions the tests passed with; refresh: docs/deploy.md#pinned-versions). Safe to run
+# again: it installs what is missing and moves any package that drifted back to its pin.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
@@ -15,7 +15,7 @@ fi
 export PIP_DISABLE_PIP_VERSION_CHECK=1
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -c constraints.txt "torch==2.13.0"
-.venv/bin/python -m pip install --quiet -c constraints.txt -e ".[dev,bench,bluesky]"
+.venv/bin/python -m pip install --quiet -c constraints.txt -e ".[dev,bench,bluesky,peers]"
 # acs-dis's opendis pins numpy<2 in its metadata but runs on numpy 2 (docs/dis.md): no deps.
 .venv/bin/python -m pip install --quiet --no-deps "opendis==1.0"
 # Rerun's analytics are off for everything started from this checkout.

@@ -3,10 +3,14 @@
     acs-agent --sim default --connect tcp/127.0.0.1:7447            # greedy scripted policy
     acs-agent --policy planner --sim default                        # radar-aware planner
     acs-agent runs/wargame/policy.pt --connect tcp/127.0.0.1:7447   # a trained policy
+    acs-agent runs/peers/mappo/actor.ts --sim default               # another library's actor
     acs-agent --train --sim train                                   # the actor of acs-train
 
 With a CHECKPOINT the agent flies its actors (checked against the server's ``info``),
 deterministically unless ``--noise STD`` adds Gaussian exploration (seeded by ``--seed``).
+A CHECKPOINT ending in ``.ts`` is an actor another library trained on our PettingZoo env
+(``agents.peers``), exported as TorchScript: it flies deterministically, as the env would
+apply its actions (``agents.policies.external``), with no option of ours.
 ``--train`` needs no checkpoint: it waits for the trainer's first ``weights`` message and acts
 with the exploration std each message carries (and its ``pace_ticks``, docs/training.md).
 A learned agent always listens on ``acs/<sim>/weights`` and swaps in newer actor weights
@@ -64,6 +68,7 @@ from agents.apps.command_watch import (
 from agents.apps.weights_link import WeightsFeed
 from agents.learn.checkpoint import CheckpointError
 from agents.policies.decisions import FramePolicy
+from agents.policies.external import ExternalPolicy, is_external_actor
 from agents.policies.learned import LearnedPolicy
 from agents.policies.options import with_options
 from agents.policies.planner import RadarAwarePlanner
@@ -113,7 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="acs-agent", description=__doc__.splitlines()[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("checkpoint", nargs="?", type=Path, default=None,
-                   help="checkpoint whose actors fly (default: the scripted --policy)")
+                   help="checkpoint whose actors fly, or an exported actor (.ts) "
+                   "(default: the scripted --policy)")
     p.add_argument("--sim", default="default", help="simulation id to fly")
     add_server_endpoint_argument(p)
     p.add_argument("--agent", default="agent", help="this agent's name (in errors and keys)")
@@ -287,6 +293,13 @@ def make_policy(args: argparse.Namespace, client: Client,
         if args.checkpoint is None:
             raise ValueError(f"no trained policy is shipped for {info.scenario} with "
                              f"{info.n_agents} UAVs (policies/best.json); give a CHECKPOINT")
+    if args.checkpoint is not None and is_external_actor(args.checkpoint):
+        if args.noise or args.clamp_speed:
+            raise ValueError("--noise and --clamp-speed are for our checkpoints, not for an "
+                             f"exported actor ({args.checkpoint})")
+        external = ExternalPolicy.from_file(args.checkpoint, info)
+        log.info("flying %s with %s (%s)", list(info.agents), args.checkpoint, external.algo)
+        return external
     if args.checkpoint is not None:
         policy = LearnedPolicy.from_checkpoint(args.checkpoint, info,
                                                clamp_speed=args.clamp_speed,

@@ -49,8 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs"))
     p.add_argument("--no-record", action="store_true", help="do not write a Rerun recording")
     p.add_argument("--policy", default=None,
-                   help="checkpoint to fly, or a scripted policy: 'greedy' or 'planner' "
-                   "(default: the shipped policy of the scenario and agent count)")
+                   help="checkpoint (or exported actor, .ts) to fly, or a scripted policy: "
+                   "'greedy' or 'planner' (default: the shipped policy of the scenario and "
+                   "agent count)")
     add_zenoh_arguments(p)   # given to every child process
     return p
 
