@@ -107,11 +107,11 @@ def test_reference_and_transfer_rows(tmp_path: Path) -> None:
 
 
 def test_a_failing_step_names_its_log(tmp_path: Path) -> None:
-    from agents.study.reproduce import _run_logged
+    from agents.study.reproduce import run_logged
 
     log = tmp_path / "run" / "reproduce.log"
     with pytest.raises(RuntimeError, match=r"missing: acs-eval failed \(exit 2\); see .*log"):
-        _run_logged(["acs-eval", str(tmp_path / "no.pt")], log, "missing: acs-eval")
+        run_logged(["acs-eval", str(tmp_path / "no.pt")], log, "missing: acs-eval")
     assert "acs-eval: error" in log.read_text()
 
 

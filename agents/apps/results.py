@@ -5,6 +5,7 @@
                                 # (the episode picture is redrawn only after shipping)
     acs-results --only wargame3-mardpg-s0 --minutes 30
     acs-results --ablation      # issue 13: the ablation rows and the best variant's full runs
+    acs-results --peers         # issue 13: TorchRL's MAPPO and MADDPG (the peers extra)
 
 Runs already recorded in ``results/`` are skipped, so an interrupted reproduction continues
 where it stopped (delete ``results/<run>/`` to redo one). A full reproduction with the
@@ -16,15 +17,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from datetime import date
 from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
 from agents.policies.shipped import best_group
 from agents.study import episode_pictures
 from agents.study.ablation import ablation_runs
+from agents.study.peer_runs import PeerRun, execute_peer, peer_runs, peers_installed
 from agents.study.reproduce import (
     POLICIES_DIR,
     REFERENCES,
@@ -121,6 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ablation", action="store_true",
                    help="issue 13's ablation rows and full runs (agents.study.ablation) "
                    "instead of Table 1 (the best full run of any kind is shipped)")
+    p.add_argument("--peers", action="store_true",
+                   help="issue 13 part 4: train and evaluate TorchRL's MAPPO and MADDPG on the "
+                   "3-UAV wargame, 30 minutes each (needs: pip install -e '.[peers]')")
     p.add_argument("--render-only", action="store_true",
                    help="train nothing: rewrite docs/results.md from results/")
     p.add_argument("--jobs", type=int, default=2,
@@ -133,15 +140,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def run_all(todo: list[Run], results: Path, jobs: int) -> None:
-    """Train and evaluate ``todo``, ``jobs`` at a time, with a progress bar over runs.
+def run_all(todo: Sequence[Run | PeerRun], results: Path, jobs: int,
+            execute_one: Callable[[Any, Path], dict[str, Any]] = execute) -> None:
+    """Train and evaluate ``todo`` with ``execute_one``, ``jobs`` at a time, with a progress
+    bar over runs.
 
     Each run's trainer is one busy thread, so on a 2-core machine two runs side by side
     gather nearly twice the experience per wall-clock minute of one alone.
     """
     with tqdm(total=len(todo), desc="reproduction", unit="run") as bar, \
             ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(execute, run, results): run for run in todo}
+        futures = {pool.submit(execute_one, run, results): run for run in todo}
         for future in as_completed(futures):
             run, report = futures[future], future.result()
             bar.update(1)
@@ -175,6 +184,40 @@ def redraw_episodes(docs: Path) -> None:
         print(f"acs-results: warning: {out} was not redrawn", file=sys.stderr)
 
 
+def write_page(args: argparse.Namespace) -> int:
+    """Rewrite ``docs/results.md`` from the records; exit status 0."""
+    doc = render(args.results, args.docs, INTRO + f"\nPage written {date.today()}.\n",
+                 READING)
+    print(f"wrote {doc}")
+    return 0
+
+
+def run_peers(args: argparse.Namespace) -> int:
+    """``--peers``: train and evaluate the missing peer runs, then rewrite the page."""
+    runs = peer_runs()
+    if args.only:
+        runs = [r for r in runs if r.name in args.only]
+        if not runs:
+            print(f"acs-results: error: --peers knows only {[r.name for r in peer_runs()]}",
+                  file=sys.stderr)
+            return 2
+    todo = [r for r in runs if not (args.results / r.name / "eval.json").exists()]
+    if todo and not args.render_only:
+        if not peers_installed():
+            print("acs-results: error: --peers needs TorchRL: pip install -e '.[peers]'",
+                  file=sys.stderr)
+            return 2
+        try:
+            run_all(todo, args.results, args.jobs, execute_peer)
+        except KeyboardInterrupt:
+            print("acs-results: interrupted; finished runs are kept", file=sys.stderr)
+            return 130
+        except RuntimeError as exc:
+            print(f"acs-results: error: {exc}", file=sys.stderr)
+            return 1
+    return write_page(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-results``."""
     args = build_parser().parse_args(argv)
@@ -183,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
               "--jobs at least 1",
               file=sys.stderr)
         return 2
+    if args.peers:
+        return run_peers(args)
     runs = ablation_runs() if args.ablation else default_runs(args.minutes, args.spread_minutes)
     if args.only:
         unknown = sorted(set(args.only) - {r.name for r in runs})
@@ -218,10 +263,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{source} on jsbsim: {report['steps_per_episode']:.1f} steps, "
                   f"{report['arrivals_per_episode']:.2f} arrivals")
         redraw_episodes(args.docs)
-    doc = render(args.results, args.docs, INTRO + f"\nPage written {date.today()}.\n",
-                 READING)
-    print(f"wrote {doc}")
-    return 0
+    return write_page(args)
 
 
 if __name__ == "__main__":

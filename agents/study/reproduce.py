@@ -39,7 +39,7 @@ CONTINUED = (("wargame", 3, "mardpg"), ("wargame", 4, "mardpg"))
 """Runs whose seed 0 is resumed to the 30 minutes: fast-MARDPG, whose updates cost more."""
 PARTIAL = ("wargame_po", 3)
 """Issue 13 part 3's task where memory should matter: the 3-UAV wargame with radars seen only
-within a sensing range; MADDPG and fast-MARDPG get the full 30 minutes each (seeds 0, 1)."""
+within a sensing range; MADDPG and fast-MARDPG get the full 30 minutes each (seeds 0, 1, 2)."""
 EVAL_EPISODES = 1000
 """Episodes of each evaluation (the issue's 1000)."""
 EVAL_WORLDS = 32
@@ -107,12 +107,12 @@ class Run:
 
 def default_runs(minutes: float = 12.0, spread_minutes: float = 5.0) -> list[Run]:
     """The issue's matrix: wargame with 3 UAVs (3 seeds each), with 4 (1 seed each), spread;
-    and the partially observed wargame (:data:`PARTIAL`, seeds 0 and 1, 30 minutes each)."""
+    and the partially observed wargame (:data:`PARTIAL`, seeds 0, 1 and 2, 30 minutes each)."""
     runs = [Run("wargame", 3, algo, seed, minutes)
             for seed in (0, 1, 2) for algo in ("mardpg", "maddpg")]
     runs += [Run("wargame", 4, algo, 0, minutes) for algo in ("mardpg", "maddpg")]
     runs += [Run(*PARTIAL, algo, seed, MAX_MINUTES)
-             for seed in (0, 1) for algo in ("mardpg", "maddpg")]
+             for seed in (0, 1, 2) for algo in ("mardpg", "maddpg")]
     runs += [Run("spread", 3, algo, 0, spread_minutes) for algo in ("mardpg", "maddpg")]
     if minutes < MAX_MINUTES:   # what the issue's full 30 minutes buy: seed 0 continued
         runs += [Run(scenario, agents, algo, 0, MAX_MINUTES - minutes,
@@ -131,7 +131,7 @@ def _tool(command: list[str]) -> list[str]:
     return [str(Path(sys.executable).with_name(command[0])), *command[1:]]
 
 
-def _run_logged(command: list[str], log: Path, what: str) -> float:
+def run_logged(command: list[str], log: Path, what: str) -> float:
     """Run a console script with its output appended to ``log``; returns its wall-clock, s.
 
     Raises ``RuntimeError`` naming ``what`` and the log if it fails.
@@ -145,7 +145,7 @@ def _run_logged(command: list[str], log: Path, what: str) -> float:
     return time.monotonic() - started
 
 
-def _record(folder: Path, run: dict[str, Any], report_path: Path) -> dict[str, Any]:
+def record_run(folder: Path, run: dict[str, Any], report_path: Path) -> dict[str, Any]:
     """Write ``run.json`` and the evaluation (per-episode rows dropped) into ``folder``; the
     evaluation goes last, since it marks the record as complete. Returns the evaluation."""
     report = json.loads(report_path.read_text())
@@ -161,16 +161,16 @@ def execute(run: Run, results: Path = RESULTS_DIR) -> dict[str, Any]:
     """
     out = RUNS_DIR / run.name
     log = out / "reproduce.log"
-    train_wall_s = _run_logged(run.train_command(), log, f"{run.name}: acs-train")
+    train_wall_s = run_logged(run.train_command(), log, f"{run.name}: acs-train")
     if not (out / "policy.pt").exists():
         raise RuntimeError(f"{run.name}: acs-train wrote no checkpoint; see {log}")
-    _run_logged(run.eval_command(), log, f"{run.name}: acs-eval")
+    run_logged(run.eval_command(), log, f"{run.name}: acs-eval")
     record = results / run.name
     record.mkdir(parents=True, exist_ok=True)
     write_bytes_atomic(record / "progress.jsonl", (out / "progress.jsonl").read_bytes())
     before_s = (json.loads((results / run.continues / "run.json").read_text())["train_wall_s"]
                 if run.continues else 0.0)
-    return _record(record, {
+    return record_run(record, {
         "scenario": run.scenario, "agents": run.agents, "algo": run.algo, "seed": run.seed,
         "minutes": run.minutes, "continues": run.continues, "offset_s": before_s,
         **({"variant": run.variant, "sets": list(run.sets),
@@ -198,10 +198,10 @@ def execute_reference(scenario: str, agents: int, results: Path = RESULTS_DIR,
     """Evaluate scripted ``policy`` on a task and record it as ``<task>-<policy>``."""
     name = f"{scenario}{agents}-{policy}"
     command = reference_command(scenario, agents, policy)
-    _run_logged(command, RUNS_DIR / name / "reproduce.log", f"{policy} reference {name}")
+    run_logged(command, RUNS_DIR / name / "reproduce.log", f"{policy} reference {name}")
     record = results / name
     record.mkdir(parents=True, exist_ok=True)
-    return _record(record, {"scenario": scenario, "agents": agents, "algo": policy,
+    return record_run(record, {"scenario": scenario, "agents": agents, "algo": policy,
                             "seed": 0, "eval_command": shlex.join(command)},
                    RUNS_DIR / name / "demo-eval.json")
 
@@ -220,11 +220,11 @@ def execute_transfer(source: str, engine: str = "jsbsim", results: Path = RESULT
     (its ``run.json`` names the engine and the source, for the transfer table)."""
     name = f"{source}-on-{engine}"
     command = transfer_command(source, engine)
-    wall_s = _run_logged(command, RUNS_DIR / name / "reproduce.log", name)
+    wall_s = run_logged(command, RUNS_DIR / name / "reproduce.log", name)
     source_run = json.loads((results / source / "run.json").read_text())
     record = results / name
     record.mkdir(parents=True, exist_ok=True)
-    return _record(record, {
+    return record_run(record, {
         **{k: source_run[k] for k in ("scenario", "agents", "algo", "seed")},
         "engine": engine, "source": source, "eval_wall_s": round(wall_s, 1),
         "eval_command": shlex.join(command)}, RUNS_DIR / name / "eval.json")

@@ -296,11 +296,12 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     """
     from agents.study.ablation import VARIANTS
     from agents.study.ablation_doc import ablation_parts
+    from agents.study.peers_doc import is_peer, peers_parts
 
     records = load_records(results)
     variants = [r for r in records if r.run.get("variant")]
     builtin = [r for r in records if r.run.get("engine", "acs") == "acs"
-               and not r.run.get("variant") and not r.run.get("flight")]
+               and not r.run.get("variant") and not r.run.get("flight") and not is_peer(r)]
     groups: dict[tuple[str, int], list[RunRecord]] = defaultdict(list)
     for record in builtin:
         groups[(record.run["scenario"], int(record.run["agents"]))].append(record)
@@ -318,6 +319,7 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     parts += transfer_section(records)
     parts += flown_section(records)
     parts += ablation_parts(variants, {v.name: v.change for v in VARIANTS})
+    parts += peers_parts(records)
     if tail:
         parts.append(tail.strip())
     parts.append("## Exact commands")
