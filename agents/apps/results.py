@@ -85,11 +85,11 @@ READING = """\
   where the noise shakes it loose.
 - **Where memory should matter: `wargame_po`.** With radars seen only within 3 km (masked
   otherwise, targets known; docs/scenarios.md), MADDPG and fast-MARDPG were trained side by
-  side for 30 minutes each (seeds 0 and 1, 16 Dec): MADDPG 94.6k-108k updates, 10.0-11.3 %
-  success, 429-445 steps, 2.79 arrivals; fast-MARDPG 23.5k-27.3k updates (4 times fewer),
-  1.0-1.3 %, 949-960 steps, 1.30-1.50 arrivals. So within the same wall clock MADDPG wins on
-  the partially observed task as on the full one; the LSTM's memory does not make up for a
-  quarter of the updates. Two seeds each, not the issue's three.
+  side for 30 minutes each (seeds 0, 1 and 2, 16 Dec): MADDPG 94.6k-108k updates, 8.9-11.3 %
+  success, 429-469 steps, 2.74-2.79 arrivals; fast-MARDPG 19.3k-27.3k updates (4-5 times
+  fewer), 1.0-3.4 %, 840-960 steps, 1.30-1.85 arrivals. So within the same wall clock MADDPG
+  wins on the partially observed task as on the full one, on every seed; the LSTM's memory
+  does not make up for a quarter of the updates.
 - **Steps.** An episode ends when every target is found; episodes where that never happens
   count their 1000 steps, so the steps column mixes speed and failure.
 - **Detections.** No policy here keeps its UAVs out of the radars: about 2 of 3 (3 of 4)
