@@ -184,6 +184,20 @@ def redraw_episodes(docs: Path) -> None:
         print(f"acs-results: warning: {out} was not redrawn", file=sys.stderr)
 
 
+def guarded(work: Callable[[], None]) -> int:
+    """Run ``work``: 0, or the exit status its interruption (130) or failure (1) calls for,
+    said on stderr; finished runs are kept either way."""
+    try:
+        work()
+    except KeyboardInterrupt:
+        print("acs-results: interrupted; finished runs are kept", file=sys.stderr)
+        return 130
+    except RuntimeError as exc:
+        print(f"acs-results: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def write_page(args: argparse.Namespace) -> int:
     """Rewrite ``docs/results.md`` from the records; exit status 0."""
     doc = render(args.results, args.docs, INTRO + f"\nPage written {date.today()}.\n",
@@ -207,14 +221,9 @@ def run_peers(args: argparse.Namespace) -> int:
             print("acs-results: error: --peers needs TorchRL: pip install -e '.[peers]'",
                   file=sys.stderr)
             return 2
-        try:
-            run_all(todo, args.results, args.jobs, execute_peer)
-        except KeyboardInterrupt:
-            print("acs-results: interrupted; finished runs are kept", file=sys.stderr)
-            return 130
-        except RuntimeError as exc:
-            print(f"acs-results: error: {exc}", file=sys.stderr)
-            return 1
+        status = guarded(lambda: run_all(todo, args.results, args.jobs, execute_peer))
+        if status:
+            return status
     return write_page(args)
 
 
@@ -238,16 +247,15 @@ def main(argv: list[str] | None = None) -> int:
         runs = [r for r in runs if r.name in args.only]
     if not args.render_only:
         todo = [r for r in runs if not is_done(r, args.results)]
-        try:
+
+        def train_missing() -> None:
             run_all(todo, args.results, args.jobs)
             if not args.ablation:   # the references and shipping belong to Table 1
                 run_references(runs, args.results)
-        except KeyboardInterrupt:
-            print("acs-results: interrupted; finished runs are kept", file=sys.stderr)
-            return 130
-        except RuntimeError as exc:
-            print(f"acs-results: error: {exc}", file=sys.stderr)
-            return 1
+
+        status = guarded(train_missing)
+        if status:
+            return status
         candidates = default_runs() + [r for r in ablation_runs()
                                        if r.variant.endswith("-full")]
         shipped = ship_best(candidates, args.results)
