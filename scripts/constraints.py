@@ -7,9 +7,10 @@ The pins are the installed versions of everything ``pyproject.toml`` asks for, f
 through their own requirements (markers evaluated for this interpreter), in two sections: the
 runtime dependencies and what they need (``# -- runtime``: what the image installs), then what
 the ``dev``, ``bench``, ``bluesky`` and ``peers`` extras add (``# -- dev``). Other packages
-that happen to be installed are left out. ``scripts/setup.sh`` installs with ``-c constraints.txt``; the
-``Dockerfile`` installs the runtime section (and ``scripts/compose-check.sh`` builds its
-offline wheelhouse from it), so a fresh machine or image gets exactly these versions.
+that happen to be installed are left out. ``scripts/setup.sh`` installs with
+``-c constraints.txt``; the ``Dockerfile`` installs the runtime section (and
+``scripts/compose-check.sh`` builds its offline wheelhouse from it), so a fresh machine or
+image gets exactly these versions.
 ``tests/test_constraints.py`` runs the check.
 
 Local version labels are dropped (``torch 2.13.0+cpu`` is pinned as ``torch==2.13.0``, which
