@@ -90,6 +90,19 @@ READING = """\
   fewer), 1.0-3.4 %, 840-960 steps, 1.30-1.85 arrivals. So within the same wall clock MADDPG
   wins on the partially observed task as on the full one, on every seed; the LSTM's memory
   does not make up for a quarter of the updates.
+- **Peers (TorchRL, issue 13 part 4).** TorchRL 0.15's MAPPO and MADDPG, built as its
+  tutorials build them and not tuned (the issue asks for them unchanged), trained 30 minutes
+  each through our PettingZoo env, two at a time as our runs were (16 Dec, 19:25-19:55):
+  0.0 % and 0.1 % success, 0.06 and 0.58 arrivals per episode. Every learner of ours beats
+  them in the same or less wall clock (MADDPG, 30 minutes: 3.3 %, 2.05 arrivals; 12 minutes:
+  7.6 %, 2.73). What was measured on the way: a PettingZoo env is one world, so they saw
+  444k-463k env steps in 30 minutes (about 250 a second through the Zenoh lockstep), where
+  ours learn from 32 batched worlds (1.1 M-3.4 M); TorchRL's MADDPG starts and stays at full
+  speed (35.0 m/s on every step after training), since its `TanhDelta` saturates the speed
+  output on our [12, 35] m/s box
+  (docs/peers.md), and its UAVs collide 11 times an episode; MAPPO's 6,000-frame batches give
+  it 74 iterations in the budget. A batched env for TorchRL (our K-world server as a
+  vectorised env) is what they would need first.
 - **Steps.** An episode ends when every target is found; episodes where that never happens
   count their 1000 steps, so the steps column mixes speed and failure.
 - **Detections.** No policy here keeps its UAVs out of the radars: about 2 of 3 (3 of 4)

@@ -19,6 +19,10 @@ OURS = (
                                        "(the shipped policy)"),
 )
 """Our runs the peers are set beside: (run name, row label); rows not recorded are left out."""
+STEPS_SAID = (("frames", "env steps"), ("transitions", "env steps (transitions of all worlds)"),
+              ("iterations", "iterations"), ("updates", "updates"))
+"""Progress keys said of a run's budget: a peer's ``frames`` and our ``transitions`` both count
+steps of one world (a peer has one, ours 32)."""
 
 
 def is_peer(record: RunRecord) -> bool:
@@ -29,8 +33,7 @@ def is_peer(record: RunRecord) -> bool:
 def _budget(record: RunRecord) -> str:
     """What the run did in its budget, from its last progress line."""
     last = record.progress[-1] if record.progress else {}
-    said = [f"{last[key]:,} {word}" for key, word in
-            (("frames", "env steps"), ("iterations", "iterations"), ("updates", "updates"))
+    said = [f"{last[key]:,} {word}" for key, word in STEPS_SAID
             if isinstance(last.get(key), int)]
     return ", ".join(said) or "—"
 
@@ -46,12 +49,13 @@ def peers_parts(records: list[RunRecord]) -> list[str]:
     rows = [_row(f"{PEER_NAMES.get(r.run['algo'], r.run['algo'])}, seed {r.run['seed']}", r)
             for r in peers]
     rows += [_row(label, by_name[name]) for name, label in OURS if name in by_name]
+    ours = [by_name[name] for name, _ in OURS if name in by_name]
     budget = [f"- `{r.name}`: {_budget(r)} in {r.run['train_wall_s'] / 60:.1f} min"
-              for r in peers]
+              for r in (*peers, *ours)]
     return ["## Peers: TorchRL on our PettingZoo env (issue 13, part 4)",
             "TorchRL 0.15's own MAPPO and MADDPG, trained through our PettingZoo `ParallelEnv` "
             "unchanged (`agents/peers`, docs/peers.md) for the same wall clock as our runs, "
             "then flown by `acs-demo` as an exported actor over the same 1000 evaluation "
             "episodes (32 worlds, layout seed 12345).",
-            "\n".join([HEADER, *rows]), "What each peer run did in its budget:",
+            "\n".join([HEADER, *rows]), "What each run did in its budget:",
             "\n".join(budget)]
