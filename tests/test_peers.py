@@ -226,6 +226,43 @@ def test_sigterm_stops_a_maddpg_run_at_once_and_it_writes_its_actor(
     check_outputs(tmp_path, info, "maddpg", 200, "signal SIGTERM")
 
 
+class Unwinding:
+    """A recipe whose collection fails as TorchRL did when SIGTERM landed mid-update (a
+    ``tensordict`` context manager raising ``RuntimeError`` on the way out), after
+    ``signalled`` (None: no signal came)."""
+
+    updates = 0
+
+    def __init__(self, signalled: str | None) -> None:
+        self.collector, self.signalled = self, signalled
+
+    def __iter__(self):
+        torchrl_train.INTERRUPTS.received = self.signalled
+        raise RuntimeError("Converting a tensordict to boolean value is not permitted.")
+        yield  # a generator, as a collector is
+
+    def shutdown(self) -> None:
+        raise RuntimeError("shut down while unwinding")
+
+
+@pytest.mark.parametrize("signalled", ["SIGTERM", None])
+def test_an_error_raised_while_unwinding_from_a_signal_is_the_signal_not_a_failure(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, signalled: str | None) -> None:
+    monkeypatch.setattr(torchrl_train.INTERRUPTS, "received", None)
+    run = torchrl_train.Run(torchrl_train.Budget(60.0))
+    run.budget.start()
+    with (tmp_path / "progress.jsonl").open("w") as progress:
+        if signalled is None:    # no signal: a failed training, and shutdown's error is said
+            with pytest.raises(RuntimeError, match="shut down"):
+                torchrl_train.learn_until_done(run, Unwinding(None), torchrl_train.Returns("u"),
+                                               progress, 30.0, "maddpg")
+            assert run.failure is not None and "tensordict" in run.failure
+            return
+        torchrl_train.learn_until_done(run, Unwinding(signalled), torchrl_train.Returns("u"),
+                                       progress, 30.0, "maddpg")
+    assert run.stopped == "signal SIGTERM" and run.failure is None
+
+
 @pytest.mark.e2e
 def test_acs_demo_evaluates_an_exported_actor_and_refuses_one_that_does_not_fit(
         tmp_path: Path, info: EngineInfo) -> None:

@@ -164,9 +164,29 @@ def progress_text(algo: str, row: dict[str, Any]) -> str:
             f"{reward} (last {WINDOW})")
 
 
-def _interrupt(signum: int, _frame: object) -> None:
-    """SIGTERM acts as Ctrl-C: the run stops at once and writes its actor."""
-    raise KeyboardInterrupt(signal.Signals(signum).name)
+class Interrupts:
+    """The handler of SIGINT and SIGTERM: the run stops at once (``KeyboardInterrupt``) and
+    writes its actor. It remembers the signal: TorchRL code the interrupt lands in can raise
+    an error of its own on the way out (a ``tensordict`` context manager unwinding mid-update
+    raises ``RuntimeError``), which is then the signal's doing, not a failed training."""
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        """Name of the first signal received (None: none yet)."""
+
+    def __call__(self, signum: int, _frame: object) -> None:
+        """Remember the signal and interrupt whatever runs."""
+        self.received = self.received or signal.Signals(signum).name
+        raise KeyboardInterrupt(self.received)
+
+    def install(self) -> None:
+        """Handle SIGINT and SIGTERM with this object."""
+        for which in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(which, self)
+
+
+INTERRUPTS = Interrupts()
+"""This process's signal handler (installed by :func:`main`)."""
 
 
 @dataclass
@@ -218,11 +238,20 @@ def learn_until_done(run: Run, recipe: Any, returns: Returns, progress: IO[str],
                 break
             collected = time.monotonic()
     except KeyboardInterrupt as exc:
-        run.stopped = f"signal {str(exc) or 'SIGINT'}"
-    except (RuntimeError, TimeoutError) as exc:   # GatewayError, NewRunError, TorchRL's
-        run.failure = f"training failed: {type(exc).__name__}: {exc}"
+        run.stopped = f"signal {INTERRUPTS.received or str(exc) or 'SIGINT'}"
+    except Exception as exc:
+        if INTERRUPTS.received:     # raised while unwinding from the signal (class doc)
+            run.stopped = f"signal {INTERRUPTS.received}"
+        elif isinstance(exc, (RuntimeError, TimeoutError)):  # GatewayError, NewRunError, ...
+            run.failure = f"training failed: {type(exc).__name__}: {exc}"
+        else:
+            raise
     finally:
-        recipe.collector.shutdown()
+        try:
+            recipe.collector.shutdown()
+        except Exception:
+            if not INTERRUPTS.received:
+                raise
 
 
 def train(args: argparse.Namespace, out: Path, versions: dict[str, str]) -> int:
@@ -300,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{TESTED['tensordict']}, found {', '.join(untested)}", file=sys.stderr)
     out = args.out or Path("runs/peers") / f"{args.scenario}{args.agents}-{args.algo}-s{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
-    signal.signal(signal.SIGTERM, _interrupt)
+    INTERRUPTS.install()
     torch.set_num_threads(args.threads)
     try:
         return train(args, out, versions)
