@@ -112,6 +112,7 @@ class Client(RunFollowing):
         self.rejected = Rejections(log, f"message on acs/{sim}")
         """Messages skipped, by reason (``rejected.counts``)."""
         self._own_session = session is None
+        self._closed = False
         self.session = session or open_client(connect, timeout_s, zenoh_options)
         self._inbox = Inbox(inbox_frames, inbox_bytes) if observer else Inbox()
         self._errors: WakeQueue[bytes] = WakeQueue()
@@ -382,7 +383,11 @@ class Client(RunFollowing):
     # -- lifetime --------------------------------------------------------------------------
 
     def close(self) -> None:
-        """Undeclare subscribers and publisher; close the session if this client opened it."""
+        """Undeclare subscribers and publisher; close the session if this client opened it.
+        A second call does nothing (Zenoh refuses to undeclare twice)."""
+        if self._closed:
+            return
+        self._closed = True
         for sub in self._subscribers:
             sub.undeclare()
         self.presence.close()

@@ -132,3 +132,12 @@ def test_a_listen_only_client_refuses_to_command(start_server, endpoint: str) ->
         assert frame.tick == 0
         with pytest.raises(RuntimeError, match="listen-only"):
             client.send(np.full((1, 3), 20.0), np.tile([1.0, 0.0, 0.0], (1, 3, 1)))
+
+
+def test_closing_a_client_twice_is_harmless(start_server, endpoint: str) -> None:
+    start_server(endpoint, sim="twice")
+    client = Client(sim="twice", connect=endpoint, agent="twice")
+    client.close()
+    client.close()   # Zenoh raises ZError on a second undeclare; the client must not
+    with client:     # and leaving a with-block after an explicit close is the same
+        pass
