@@ -10,7 +10,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from agents.policies.external import (
     quiet_jit,
     save_actor,
 )
+from launch.procs import wait_for_line
 from sim_server.env import make_env
 
 BIN = Path(sys.executable).parent
@@ -210,14 +210,11 @@ def test_sigterm_stops_a_maddpg_run_at_once_and_it_writes_its_actor(
     proc = subprocess.Popen(train_command(tmp_path, "maddpg", "--minutes", "5",
                                           "--frames-per-batch", "200"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 90
-        progress = tmp_path / "progress.jsonl"
-        while not (progress.exists() and progress.read_text().count("\n") >= 2):
-            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-            time.sleep(0.2)
+    try:   # a progress line per iteration: signal once the second is done
+        seen = wait_for_line(proc, lambda line: ", 2 iterations," in line, timeout_s=90)
         proc.send_signal(signal.SIGTERM)
         stdout, stderr = proc.communicate(timeout=30)
+        stdout = seen + stdout
     finally:
         if proc.poll() is None:
             proc.kill()
