@@ -18,12 +18,11 @@ from pathlib import Path
 from typing import Any
 
 from agents.study.reproduce import (
-    EVAL_EPISODES,
-    EVAL_WORLDS,
     MAX_MINUTES,
     RESULTS_DIR,
     RUNS_DIR,
     record_run,
+    reference_command,
     run_logged,
 )
 from launch.atomic import write_bytes_atomic
@@ -68,10 +67,8 @@ class PeerRun:
 
     def eval_command(self) -> list[str]:
         """The ``acs-demo`` command that evaluates the exported actor like a reference."""
-        return ["acs-demo", "--policy", str(self.out / ACTOR_FILE), "--scenario", self.scenario,
-                "--agents", str(self.agents), "--episodes", str(EVAL_EPISODES),
-                "--worlds", str(EVAL_WORLDS), "--seed", "12345", "--no-record",
-                "--out", str(self.out)]
+        return reference_command(self.scenario, self.agents, str(self.out / ACTOR_FILE),
+                                 out=self.out)
 
 
 def peer_runs(seeds: tuple[int, ...] = (0,)) -> list[PeerRun]:

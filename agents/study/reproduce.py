@@ -186,11 +186,13 @@ REFERENCES = ("greedy", "planner")
 """Scripted policies evaluated like runs: the greedy floor and the radar-aware ceiling."""
 
 
-def reference_command(scenario: str, agents: int, policy: str = "greedy") -> list[str]:
-    """The ``acs-demo`` command that evaluates scripted ``policy`` like a run."""
+def reference_command(scenario: str, agents: int, policy: str = "greedy",
+                      out: Path | None = None) -> list[str]:
+    """The ``acs-demo`` command that evaluates ``policy`` (scripted, or a file ``acs-agent``
+    flies) like a run, writing to ``out`` (default: ``runs/results/<task>-<policy>``)."""
     return ["acs-demo", "--policy", policy, "--scenario", scenario, "--agents", str(agents),
             "--episodes", str(EVAL_EPISODES), "--worlds", str(EVAL_WORLDS), "--seed", "12345",
-            "--no-record", "--out", str(RUNS_DIR / f"{scenario}{agents}-{policy}")]
+            "--no-record", "--out", str(out or RUNS_DIR / f"{scenario}{agents}-{policy}")]
 
 
 def execute_reference(scenario: str, agents: int, results: Path = RESULTS_DIR,
