@@ -2,6 +2,7 @@
 
     python -m bench.shield_probe policies/wargame3-maddpg/policy.pt --agents 3
     python -m bench.shield_probe CHECKPOINT --margins 0 150 250 --episodes 200
+    python -m bench.shield_probe CHECKPOINT --shield-version 1     # the first shield
     python -m bench.shield_probe CHECKPOINT --save OUT.pt --margins 250   # a copy flown
                                                       # with the shield (acs-eval it, ship it)
 
@@ -23,9 +24,10 @@ from tqdm import tqdm
 
 from acs_bridge.local import LocalBackend
 from agents.learn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from agents.learn.hparams import SHIELD_VERSIONS
 from agents.learn.registry import make_learner
 from agents.policies.learned import LearnedPolicy
-from agents.policies.shield import RadarShield
+from agents.policies.options import shield_for
 from agents.study.metrics import EpisodeTracker, summarise
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
@@ -34,16 +36,19 @@ COLUMNS = ("success_rate", "steps_per_episode", "arrivals_per_episode",
            "detections_per_episode", "collisions_per_episode")
 
 
-def fly(checkpoint: str, agents: int, margin: float, episodes: int, seed: int) -> dict:
-    """Summary of ``episodes`` episodes of ``checkpoint`` flown with a shield of ``margin``."""
+def fly(checkpoint: str, agents: int, margin: float, episodes: int, seed: int,
+        version: int = 2) -> dict:
+    """Summary of ``episodes`` episodes of ``checkpoint`` flown with shield ``version`` of
+    ``margin``."""
     backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=agents), n_worlds=32))
     info = backend.info.engine
     policy = LearnedPolicy.from_checkpoint(checkpoint, info)
-    flying = RadarShield(policy, margin, info.v_min) if margin > 0 else policy
+    flying = shield_for(policy, margin, version, info) if margin > 0 else policy
     tracker = EpisodeTracker(info.n_targets)
     frame = backend.reset(seed=seed)
     tracker.add(frame)
-    with tqdm(total=episodes, desc=f"margin {margin:g} m", unit="ep", file=sys.stderr) as bar:
+    desc = f"margin {margin:g} m, shield {version}"
+    with tqdm(total=episodes, desc=desc, unit="ep", file=sys.stderr) as bar:
         while len(tracker.records) < episodes:
             before = len(tracker.records)
             frame = backend.step(*flying.act_frame(frame))
@@ -52,15 +57,17 @@ def fly(checkpoint: str, agents: int, margin: float, episodes: int, seed: int) -
     return summarise(tracker.records[:episodes])
 
 
-def save_shielded(checkpoint: str, out: str, margin: float) -> None:
-    """Write ``checkpoint`` to ``out`` with ``shield_margin_m = margin`` in its
-    hyperparameters (weights unchanged; its meta records the source and the margin)."""
+def save_shielded(checkpoint: str, out: str, margin: float, version: int = 2) -> None:
+    """Write ``checkpoint`` to ``out`` with ``shield_margin_m = margin`` and
+    ``shield_version = version`` in its hyperparameters (weights unchanged; its meta records
+    the source, the margin and the version)."""
     ckpt = load_checkpoint(checkpoint)
-    hparams = dataclasses.replace(ckpt.hparams, shield_margin_m=margin)
+    hparams = dataclasses.replace(ckpt.hparams, shield_margin_m=margin, shield_version=version)
     learner = make_learner(hparams, ckpt.learner.n_agents, ckpt.learner.obs_size)
     learner.load_state_dict(ckpt.learner.state_dict())
     save_checkpoint(out, learner, hparams,
-                    {**ckpt.meta, "flown_from": str(checkpoint), "shield_margin_m": margin})
+                    {**ckpt.meta, "flown_from": str(checkpoint), "shield_margin_m": margin,
+                     "shield_version": version})
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--margins", type=float, nargs="+", default=[0.0, 250.0])
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--seed", type=int, default=12345)
+    p.add_argument("--shield-version", type=int, choices=SHIELD_VERSIONS, default=2,
+                   help="which shield (Hyperparameters.shield_version; default 2)")
     p.add_argument("--save", default=None, metavar="OUT",
                    help="write a copy flown with the first margin instead of flying")
     args = p.parse_args(argv)
@@ -78,17 +87,19 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--episodes must be positive and --margins not negative")
     if args.save:
         try:
-            save_shielded(args.checkpoint, args.save, args.margins[0])
+            save_shielded(args.checkpoint, args.save, args.margins[0], args.shield_version)
         except (CheckpointError, ValueError) as exc:
             print(f"shield_probe: error: {exc}", file=sys.stderr)
             return 2
-        print(f"wrote {args.save} (shield_margin_m={args.margins[0]:g})")
+        print(f"wrote {args.save} (shield_margin_m={args.margins[0]:g}, "
+              f"shield_version={args.shield_version})")
         return 0
     print("| shield margin (m) | " + " | ".join(COLUMNS) + " |")
     print("|---:|" + "---:|" * len(COLUMNS))
     for margin in args.margins:
         try:
-            report = fly(args.checkpoint, args.agents, margin, args.episodes, args.seed)
+            report = fly(args.checkpoint, args.agents, margin, args.episodes, args.seed,
+                         args.shield_version)
         except (CheckpointError, ValueError) as exc:
             print(f"shield_probe: error: {exc}", file=sys.stderr)
             return 2

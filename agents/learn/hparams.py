@@ -106,6 +106,14 @@ class Hyperparameters:
     a radar's range plus this margin within the shield's look-ahead onto the closest clear
     heading, in training and evaluation alike; the trainer stores the applied command, so
     the learner learns from what was flown. 0: off (the actors' commands go out unchanged)."""
+    shield_version: int = 2
+    """Which radar shield ``shield_margin_m`` turns on: 1, the first (16 Dec 2026), judges the
+    commanded heading alone over the whole look-ahead; 2 (the default) also judges the heading
+    the engine will really fly this tick on its way there (its turn-rate limit: a command
+    near the opposite of the UAV's heading no longer flies it straight into a radar), and
+    ends a heading's look-ahead where it finds an unfound target (a target near a radar can
+    be reached). A checkpoint saved before versions existed loads as 1; written whenever the
+    shield is on."""
 
     def __post_init__(self) -> None:
         check_algo(self.algo)
@@ -132,6 +140,9 @@ class Hyperparameters:
                              f"{self.demo_worlds} and {self.bc_weight}")
         if not self.shield_margin_m >= 0:
             raise ValueError(f"shield_margin_m must be >= 0, got {self.shield_margin_m}")
+        if self.shield_version not in SHIELD_VERSIONS:
+            raise ValueError(f"shield_version must be one of {SHIELD_VERSIONS}, "
+                             f"got {self.shield_version}")
         if (self.bc_weight > 0 or self.bc_q_filter) and self.demo_worlds == 0:
             raise ValueError("bc_weight and bc_q_filter learn from demonstrations: "
                              "set demo_worlds >= 1 too")
@@ -150,6 +161,8 @@ class Hyperparameters:
         for name in OPTIONAL_FIELDS:
             if out[name] == _DEFAULTS[name]:
                 del out[name]
+        if self.shield_margin_m == 0 and self.shield_version == _DEFAULTS["shield_version"]:
+            del out["shield_version"]    # no shield: which one is moot
         return out
 
     @classmethod
@@ -166,9 +179,13 @@ class Hyperparameters:
         clean: dict[str, Any] = {}
         for name, value in values.items():
             clean[name] = _coerce(name, value, type(fields[name].default))
+        if clean.get("shield_margin_m", 0) > 0 and "shield_version" not in clean:
+            clean["shield_version"] = 1    # saved before shield versions: the first shield
         return cls(**clean)
 
 
+SHIELD_VERSIONS = (1, 2)
+"""The radar shields ``shield_version`` can name (``agents.policies.shield``)."""
 OPTIONAL_FIELDS = ("action_repeat", "demo_worlds", "bc_weight", "bc_q_filter", "shield_margin_m")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Hyperparameters)}

@@ -7,6 +7,8 @@ calls it too, so a policy is flown the same way everywhere.
 
 from __future__ import annotations
 
+import math
+
 from acs_bridge.engine import EngineInfo
 from agents.policies.decisions import FramePolicy, HeldCommands
 from agents.policies.demonstrations import DemonstrationMix
@@ -17,7 +19,8 @@ from agents.policies.shield import RadarShield
 def with_options(policy: LearnedPolicy, info: EngineInfo, train: bool) -> FramePolicy:
     """``policy`` as its hyperparameters fly it: with the planner on the demonstration worlds
     when training (``demo_worlds``), its headings shielded from the radars
-    (``shield_margin_m``), and holding commands between decisions (``action_repeat``);
+    (``shield_margin_m``, ``shield_version``), and holding commands between decisions
+    (``action_repeat``);
     ``policy`` itself when no option is set."""
     hp = policy.learner.hparams
     flying: FramePolicy = policy
@@ -26,5 +29,25 @@ def with_options(policy: LearnedPolicy, info: EngineInfo, train: bool) -> FrameP
     if hp.action_repeat > 1:
         flying = HeldCommands(flying, hp.action_repeat)
     if hp.shield_margin_m > 0:   # outermost: every tick's command is shielded, held or not
-        flying = RadarShield(flying, hp.shield_margin_m, info.v_min)
+        flying = shield_for(flying, hp.shield_margin_m, hp.shield_version, info)
     return flying
+
+
+def shield_for(policy: FramePolicy, margin_m: float, version: int,
+               info: EngineInfo) -> RadarShield:
+    """``policy`` behind radar shield ``version`` (``Hyperparameters.shield_version``) of
+    ``margin_m``: version 2 takes the engine's turn rate and sensing range from
+    ``info.details`` (a figure the engine does not report turns its part off)."""
+    if version == 1:
+        return RadarShield(policy, margin_m, info.v_min)
+    details = info.details
+    turn_deg = _number(details.get("turn_rate_max_deg"))
+    return RadarShield(policy, margin_m, info.v_min,
+                       turn_max_rad=math.radians(turn_deg) * info.dt,
+                       sensing_m=_number(details.get("surveillance_range_m")))
+
+
+def _number(value: object) -> float:
+    """``value`` as a non-negative float, 0 when it is not a finite number."""
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    return float(value) if ok and math.isfinite(value) and value > 0 else 0.0

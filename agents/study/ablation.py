@@ -62,14 +62,18 @@ VARIANTS = (
     Variant("avoid", "nodist, a detection step costs 5, radars repel from 500 m beyond their "
             "range (`wargame-avoid.toml`)", scenario_file=AVOID),
     Variant("shield", "headings shielded from the radars' range + 250 m "
-            "(`shield_margin_m=250`, agents/policies/shield.py)", ("shield_margin_m=250",)),
+            "(`shield_margin_m=250`, agents/policies/shield.py)",
+            ("shield_margin_m=250", "shield_version=1")),
+    Variant("shield2", "shield version 2: also judges the heading flown this tick, and a "
+            "path may reach a target near a radar (`shield_version=2`)",
+            ("shield_margin_m=250", "shield_version=2")),
 )
 """The screening rows, in the order of the table."""
 
-FULL = ("demo4-bc1", "route", "avoid", "shield")
+FULL = ("demo4-bc1", "route", "avoid", "shield", "shield2")
 """The variants trained on the full budget with 3 seeds: ``demo4-bc1`` had the most arrivals
 in the first screening; ``route``, ``avoid`` and ``shield`` came after it (docs/training.md,
-Fifth round)."""
+Fifth round), ``shield2`` after those (Sixth round)."""
 
 SCREEN_MINUTES = 6.0
 """Budget of each screening row."""
