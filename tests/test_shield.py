@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,8 @@ import torch
 from acs_bridge.local import LocalBackend
 from agents.learn.hparams import Hyperparameters
 from agents.policies.learned import LearnedPolicy
-from agents.policies.shield import RadarShield, shield_headings
+from agents.policies.options import shield_for
+from agents.policies.shield import Goals, RadarShield, shield_headings, turned_toward
 from agents.study.metrics import EpisodeTracker, summarise
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
@@ -89,7 +91,82 @@ def test_a_shielded_copy_keeps_the_weights_and_carries_the_margin(tmp_path: Path
     save_shielded(SHIPPED_3, str(out), 250.0)
     before, after = load_checkpoint(SHIPPED_3), load_checkpoint(out)
     assert after.hparams.shield_margin_m == 250.0 and before.hparams.shield_margin_m == 0.0
+    assert after.hparams.shield_version == 2 and after.meta["shield_version"] == 2
     assert after.meta["flown_from"] == SHIPPED_3
     for a, b in zip(before.learner.actors.parameters(), after.learner.actors.parameters(),
                     strict=True):
         assert torch.equal(a, b)
+
+
+def test_turning_toward_a_heading_is_limited_and_takes_the_short_way() -> None:
+    own, limit = heading(0.0)[0, 0], np.radians(15.0)
+    for wanted_deg, flown_deg in ((10.0, 10.0), (90.0, 15.0), (-170.0, -15.0), (170.0, 15.0)):
+        flown = turned_toward(own, heading(wanted_deg)[0, 0], limit)
+        assert np.degrees(np.arctan2(flown[1], flown[0])) == pytest.approx(flown_deg)
+        assert np.linalg.norm(flown) == pytest.approx(1.0)
+
+
+def test_version_2_catches_a_command_that_points_away_but_flies_the_uav_in() -> None:
+    """Heading straight at the radar, commanded 170 deg round: the engine turns 15 deg, so
+    the UAV flies on toward the disc, though the command itself points away from it."""
+    pos, own, command = np.array([[[-2000.0, 0.0]]]), heading(0.0), heading(170.0)
+    assert np.array_equal(shield_headings(pos, command, own, RADAR, RADIUS), command)   # v1
+    flown = turned_toward(own, command, np.radians(15.0))
+    safe = shield_headings(pos, command, own, RADAR, RADIUS, flown=flown)
+    assert not np.array_equal(safe, command)
+    assert clear_of_the_disc(pos, safe, 3000.0)
+
+
+def test_version_2_lets_a_path_reach_a_target_before_a_radar() -> None:
+    pos, h = np.array([[[-3000.0, 0.0]]]), heading(0.0)   # disc edge 1250 m ahead
+    target = np.array([[[-2000.0, 50.0]]])                 # passed 1000 m before the disc
+    goals = Goals(target, np.array([[True]]), 300.0)
+    blocked = shield_headings(pos, h, h, RADAR, RADIUS, lookahead_m=1500.0)
+    reached = shield_headings(pos, h, h, RADAR, RADIUS, lookahead_m=1500.0, goals=goals)
+    assert not np.array_equal(blocked, h) and np.array_equal(reached, h)
+    found = Goals(target, np.array([[False]]), 300.0)     # a found target opens nothing
+    assert not np.array_equal(
+        shield_headings(pos, h, h, RADAR, RADIUS, lookahead_m=1500.0, goals=found), h)
+    assert goals.reach(h[:, :, None, :], pos)[0, 0, 0] == pytest.approx(
+        1000.0 - np.sqrt((0.8 * 300.0) ** 2 - 50.0 ** 2))   # where it enters 0.8 x range
+
+
+def test_the_version_is_checked_written_with_the_shield_and_old_checkpoints_keep_1() -> None:
+    assert "shield_version" not in Hyperparameters().to_dict()
+    assert Hyperparameters(shield_margin_m=250.0).to_dict()["shield_version"] == 2
+    assert Hyperparameters.from_dict({"shield_margin_m": 250.0}).shield_version == 1
+    assert Hyperparameters.from_dict(
+        Hyperparameters(shield_margin_m=250.0).to_dict()).shield_version == 2
+    with pytest.raises(ValueError, match="shield_version"):
+        Hyperparameters(shield_margin_m=250.0, shield_version=3)
+
+
+def test_version_2_takes_the_engine_figures_and_drops_a_part_it_lacks() -> None:
+    backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=3), n_worlds=2))
+    info = backend.info.engine
+    v2 = shield_for(object(), 250.0, 2, info)
+    assert v2.turn_max_rad == pytest.approx(np.radians(15.0) * info.dt)
+    assert v2.sensing_m == 300.0
+    v1 = shield_for(object(), 250.0, 1, info)
+    assert v1.turn_max_rad == 0.0 and v1.sensing_m == 0.0
+    bare = dataclasses.replace(info, details={"surveillance_range_m": float("nan")})
+    lacking = shield_for(object(), 250.0, 2, bare)
+    assert lacking.turn_max_rad == 0.0 and lacking.sensing_m == 0.0
+
+
+def test_version_2_keeps_the_shipped_policy_out_of_more_radars_than_version_1() -> None:
+    backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=3), n_worlds=16))
+    info = backend.info.engine
+    policy = LearnedPolicy.from_checkpoint(SHIPPED_3, info)
+    detected = []
+    for version in (1, 2):
+        flying = shield_for(policy, 250.0, version, info)
+        tracker = EpisodeTracker(info.n_targets)
+        frame = backend.reset(seed=12345)
+        tracker.add(frame)
+        while len(tracker.records) < 48:
+            frame = backend.step(*flying.act_frame(frame))
+            tracker.add(frame)
+        detected.append(summarise(tracker.records[:48])["detections_per_episode"])
+    print("UAVs detected per episode, versions 1 and 2:", detected)
+    assert detected[1] < detected[0]
