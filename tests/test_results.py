@@ -115,16 +115,38 @@ def test_a_failing_step_names_its_log(tmp_path: Path) -> None:
     assert "acs-eval: error" in log.read_text()
 
 
+def flown_record(results: Path, source: str, seed: int, version: int, steps: float,
+                 arrivals: float) -> str:
+    group = source.rsplit("-s", 1)[0]
+    name = f"{group}-shield{version}-flown-s{seed}"
+    record(results, name, "maddpg", seed, steps, arrivals)
+    run_path = results / name / "run.json"
+    run = json.loads(run_path.read_text())
+    run.update(source=source, flight={"shield_margin_m": 250.0, "shield_version": version},
+               note="n.")
+    run_path.write_text(json.dumps(run))
+    return name
+
+
 def test_a_policy_flown_with_other_options_gets_its_own_section(tmp_path: Path) -> None:
     results, docs = tmp_path / "results", tmp_path / "docs"
     record(results, "wargame3-maddpg-s2", "maddpg", 2, 450.0, 2.8)
-    record(results, "wargame3-maddpg-s2-shielded", "maddpg", 2, 515.0, 2.78)
-    run_path = results / "wargame3-maddpg-s2-shielded" / "run.json"
-    run = json.loads(run_path.read_text())
-    run.update(source="wargame3-maddpg-s2", flight={"shield_margin_m": 250.0}, note="n.")
-    run_path.write_text(json.dumps(run))
+    flown_record(results, "wargame3-maddpg-s2", 2, 1, 515.0, 2.78)
     text = render(results, docs, "# Results").read_text()
-    table_1, flown = text.split("## Flown with the radar shield")
+    table_1, flown = text.split("## Flown with another radar shield")
     assert "seed 2 | 1000 | 450.0" in table_1 and "515.0" not in table_1
-    assert "| wargame3-maddpg-s2 flown with `shield_margin_m=250` | 1000 | 515.0" in flown
+    assert ("| wargame3-maddpg-s2 flown with `shield_margin_m=250`, `shield_version=1` | 1000 "
+            "| 515.0") in flown
     assert "| wargame3-maddpg-s2 as trained | 1000 | 450.0" in flown
+
+
+def test_flown_seeds_get_a_mean_row_and_count_for_the_goals(tmp_path: Path) -> None:
+    results, docs = tmp_path / "results", tmp_path / "docs"
+    for seed, steps in enumerate((500.0, 600.0, 700.0)):
+        flown_record(results, f"wargame3-maddpg-shield-full-s{seed}", seed, 2, steps, 2.9)
+    text = render(results, docs, "# Results").read_text()
+    flown = text.split("## Flown with another radar shield")[1]
+    assert "| **`wargame3-maddpg-shield-full-shield2-flown`, mean of 3 seeds** | — | 600.0" \
+        in flown
+    assert "best flown group `wargame3-maddpg-shield-full-shield2-flown`, mean of 3 seed(s)" \
+        in text

@@ -6,6 +6,7 @@
     acs-results --only wargame3-mardpg-s0 --minutes 30
     acs-results --ablation      # issue 13: the ablation rows and the best variant's full runs
     acs-results --peers         # issue 13: TorchRL's MAPPO and MADDPG (the peers extra)
+    acs-results --flown         # issue 13: trained checkpoints flown behind another shield
 
 Runs already recorded in ``results/`` are skipped, so an interrupted reproduction continues
 where it stopped (delete ``results/<run>/`` to redo one). A full reproduction with the
@@ -28,6 +29,7 @@ from tqdm import tqdm
 from agents.policies.shipped import best_group
 from agents.study import episode_pictures
 from agents.study.ablation import ablation_runs
+from agents.study.flown import FlownRun, execute_flown, flown_runs
 from agents.study.peer_runs import PeerRun, execute_peer, peer_runs, peers_installed
 from agents.study.reproduce import (
     POLICIES_DIR,
@@ -141,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--peers", action="store_true",
                    help="issue 13 part 4: train and evaluate TorchRL's MAPPO and MADDPG on the "
                    "3-UAV wargame, 30 minutes each (needs: pip install -e '.[peers]')")
+    p.add_argument("--flown", action="store_true",
+                   help="issue 13: evaluate trained checkpoints flown behind another radar "
+                   "shield (agents.study.flown; no training), then ship the best")
     p.add_argument("--render-only", action="store_true",
                    help="train nothing: rewrite docs/results.md from results/")
     p.add_argument("--jobs", type=int, default=2,
@@ -153,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def run_all(todo: Sequence[Run | PeerRun], results: Path, jobs: int,
+def run_all(todo: Sequence[Run | PeerRun | FlownRun], results: Path, jobs: int,
             execute_one: Callable[[Any, Path], dict[str, Any]] = execute) -> None:
     """Train and evaluate ``todo`` with ``execute_one``, ``jobs`` at a time, with a progress
     bar over runs.
@@ -219,6 +224,34 @@ def write_page(args: argparse.Namespace) -> int:
     return 0
 
 
+def ship(results: Path) -> dict[str, str]:
+    """Ship the best checkpoint of every group of runs, ablation full runs and flown copies
+    (:func:`~agents.study.reproduce.ship_best`), saying what was shipped."""
+    candidates = [*default_runs(), *(r for r in ablation_runs() if r.variant.endswith("-full")),
+                  *flown_runs()]
+    shipped = ship_best(candidates, results)
+    for group, name in shipped.items():
+        print(f"shipped {name} as policies/{group}/policy.pt")
+    return shipped
+
+
+def run_flown(args: argparse.Namespace) -> int:
+    """``--flown``: evaluate the missing flown copies, ship the best, rewrite the page."""
+    runs = [r for r in flown_runs() if not args.only or r.name in args.only]
+    if not runs:
+        print(f"acs-results: error: --flown knows only {[r.name for r in flown_runs()]}",
+              file=sys.stderr)
+        return 2
+    if not args.render_only:
+        todo = [r for r in runs if not (args.results / r.name / "eval.json").exists()]
+        status = guarded(lambda: run_all(todo, args.results, args.jobs, execute_flown))
+        if status:
+            return status
+        ship(args.results)
+        redraw_episodes(args.docs)
+    return write_page(args)
+
+
 def run_peers(args: argparse.Namespace) -> int:
     """``--peers``: train and evaluate the missing peer runs, then rewrite the page."""
     runs = peer_runs()
@@ -250,6 +283,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.peers:
         return run_peers(args)
+    if args.flown:
+        return run_flown(args)
     runs = ablation_runs() if args.ablation else default_runs(args.minutes, args.spread_minutes)
     if args.only:
         unknown = sorted(set(args.only) - {r.name for r in runs})
@@ -269,11 +304,7 @@ def main(argv: list[str] | None = None) -> int:
         status = guarded(train_missing)
         if status:
             return status
-        candidates = default_runs() + [r for r in ablation_runs()
-                                       if r.variant.endswith("-full")]
-        shipped = ship_best(candidates, args.results)
-        for group, name in shipped.items():
-            print(f"shipped {name} as policies/{group}/policy.pt")
+        shipped = ship(args.results)
         source = shipped.get(best_group(TRANSFER_TASK, POLICIES_DIR) or "")
         if args.transfer and source and not (args.results / f"{source}-on-jsbsim").exists():
             try:

@@ -11,7 +11,14 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-from agents.study.results_doc import METRICS, RunRecord, _cell, _fmt, _seed_mean
+from agents.study.results_doc import (
+    METRICS,
+    RunRecord,
+    _cell,
+    _fmt,
+    _seed_mean,
+    flown_group,
+)
 
 GOALS = {3: (0.80, 429.0, 2.9), 4: (0.70, 612.0, 3.8)}
 """Issue 13's goals per UAV count: (success rate, steps, arrivals per episode)."""
@@ -54,10 +61,13 @@ def _full_groups(records: list[RunRecord]) -> dict[tuple[int, str], list[RunReco
     return groups
 
 
-def goal_lines(records: list[RunRecord]) -> list[str]:
-    """One line per goal of issue 13, judged on the mean over the seeds of the full variant
-    with the best mean success."""
+def goal_lines(records: list[RunRecord], flown: list[RunRecord] = ()) -> list[str]:
+    """One line per goal of issue 13, judged on the mean over the seeds of the full variant,
+    or of the group of ``flown`` records (a trained policy flown with another shield), with
+    the best mean success."""
     groups, lines = _full_groups(records), []
+    for record in sorted(flown, key=lambda r: r.run["seed"]):
+        groups.setdefault((int(record.run["agents"]), flown_group(record)), []).append(record)
     for agents, (success, steps, arrivals) in GOALS.items():
         head = (f"- wargame, {agents} UAVs, goal success >= {success:.0%}, <= {steps:.0f} "
                 f"steps, >= {arrivals} arrivals")
@@ -70,19 +80,22 @@ def goal_lines(records: list[RunRecord]) -> list[str]:
                                                    "arrivals_per_episode")}
         reached = (got["success_rate"] >= success and got["steps_per_episode"] <= steps
                    and got["arrivals_per_episode"] >= arrivals)
-        lines.append(f"{head}: **{'reached' if reached else 'not reached'}** — best variant "
+        kind = "flown group" if name.endswith("-flown") else "variant"
+        lines.append(f"{head}: **{'reached' if reached else 'not reached'}** — best {kind} "
                      f"`{name}`, mean of {len(full)} seed(s): {got['success_rate']:.1%} "
                      f"success, {got['steps_per_episode']:.1f} steps, "
                      f"{got['arrivals_per_episode']:.2f} arrivals.")
     return lines
 
 
-def ablation_parts(records: list[RunRecord], changes: dict[str, str]) -> list[str]:
+def ablation_parts(records: list[RunRecord], changes: dict[str, str],
+                   flown: list[RunRecord] = ()) -> list[str]:
     """Markdown blocks: the goals, the screening rows, the full runs per UAV count.
 
-    ``changes`` maps a variant name to what it changes (``agents.study.ablation.VARIANTS``).
+    ``changes`` maps a variant name to what it changes (``agents.study.ablation.VARIANTS``);
+    ``flown`` records take part in the goals (their table is ``flown_section``'s).
     """
-    if not records:
+    if not records and not flown:
         return []
     screen = [r for r in records if not r.run["variant"].endswith("-full")]
     full: dict[int, list[str]] = defaultdict(list)
@@ -92,7 +105,7 @@ def ablation_parts(records: list[RunRecord], changes: dict[str, str]) -> list[st
     screen.sort(key=lambda r: (r.run["agents"], order.index(r.run["variant"])
                                if r.run["variant"] in order else len(order)))
     parts = ["## Issue 13: learned policies that avoid the radars", "### Goals",
-             "\n".join(goal_lines(records))]
+             "\n".join(goal_lines(records, flown))]
     if screen:
         parts += ["### Ablation (screening: one change at a time, same budget, seed 0)",
                   "\n".join([HEADER, *(_row(r, changes.get(r.run["variant"], ""))

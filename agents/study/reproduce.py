@@ -16,9 +16,10 @@ import shlex
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from agents.learn.checkpoint import sidecar_path
 from launch.atomic import write_bytes_atomic, write_json_atomic
@@ -232,7 +233,25 @@ def execute_transfer(source: str, engine: str = "jsbsim", results: Path = RESULT
         "eval_command": shlex.join(command)}, RUNS_DIR / name / "eval.json")
 
 
-def ship_best(runs: list[Run], results: Path = RESULTS_DIR,
+class Shippable(Protocol):
+    """What :func:`ship_best` needs of a run: a :class:`Run` or a flown copy
+    (``agents.study.flown.FlownRun``), whose checkpoint is ``runs/results/<name>/policy.pt``."""
+
+    scenario: str
+    agents: int
+
+    @property
+    def name(self) -> str:
+        """Folder name under ``results/`` and ``runs/results/``."""
+        ...
+
+    @property
+    def group(self) -> str:
+        """Folder name under ``policies/`` of the group it competes in."""
+        ...
+
+
+def ship_best(runs: Sequence[Shippable], results: Path = RESULTS_DIR,
               policies: Path = POLICIES_DIR) -> dict[str, str]:
     """Copy the best evaluated checkpoint of every group to ``policies/<group>/``, and name
     the best group of each scenario and agent count in ``policies/best.json`` (what
@@ -250,7 +269,7 @@ def ship_best(runs: list[Run], results: Path = RESULTS_DIR,
         return (report.get("success_rate", 0.0), report["arrivals_per_episode"],
                 -report["steps_per_episode"])
 
-    groups: dict[str, list[Run]] = {}
+    groups: dict[str, list[Shippable]] = {}
     for run in runs:
         if is_done(run, results) and (RUNS_DIR / run.name / "policy.pt").exists():
             groups.setdefault(run.group, []).append(run)

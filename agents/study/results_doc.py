@@ -206,25 +206,51 @@ def transfer_section(records: list[RunRecord]) -> list[str]:
             f"into the engine's range ({speeds}).", "\n".join(lines), *notes]
 
 
+def flown_group(record: RunRecord) -> str:
+    """The group of a flown record: its name without the seed (``...-flown``)."""
+    return record.name.rsplit("-s", 1)[0]
+
+
+def _mean_of_seeds(label: str, members: list[RunRecord]) -> str:
+    """A bold table row of the seed means of ``members`` (one per seed)."""
+    cells = [_fmt(k, *_seed_mean(members, k)) for k in METRICS]
+    success = _seed_mean(members, "success_rate")[0]
+    return f"| **{label}, mean of {len(members)} seeds** | — | {' | '.join(cells)} | " \
+        f"{success:.1%} | — |"
+
+
 def flown_section(records: list[RunRecord]) -> list[str]:
     """Policies flown with other flight options than they were trained with (records whose
-    ``run.json`` has a ``flight`` mapping and a ``source`` run), beside their own score."""
+    ``run.json`` has a ``flight`` mapping and a ``source`` run), beside their own score, and
+    the mean over the seeds of each group of them."""
     by_name = {r.name: r for r in records}
     flown = [r for r in records if r.run.get("flight")]
     if not flown:
         return []
     lines = [HEADER]
-    for record in flown:
-        options = ", ".join(f"`{k}={v:g}`" for k, v in record.run["flight"].items())
-        source = by_name.get(record.run.get("source", ""))
-        if source is not None:
-            lines.append(_row(f"{source.name} as trained", source))
-        lines.append(_row(f"{record.run.get('source', '?')} flown with {options}", record))
+    groups: dict[str, list[RunRecord]] = defaultdict(list)
+    for record in sorted(flown, key=lambda r: (r.run["agents"], flown_group(r), r.run["seed"])):
+        groups[flown_group(record)].append(record)
+    for group, members in groups.items():
+        for record in members:
+            options = ", ".join(f"`{k}={v:g}`" for k, v in record.run["flight"].items())
+            source = by_name.get(record.run.get("source", ""))
+            if source is not None:
+                lines.append(_row(f"{source.name} as trained", source))
+            lines.append(_row(f"{record.run.get('source', '?')} flown with {options}", record))
+        if len(members) > 1:
+            sources = [by_name[m.run["source"]] for m in members if m.run["source"] in by_name]
+            if len(sources) == len(members):
+                lines.append(_mean_of_seeds(f"{flown_group(sources[0])} as trained", sources))
+            lines.append(_mean_of_seeds(f"`{group}`", members))
     notes = [f"- `{r.name}`: {r.run['note']}" for r in flown if r.run.get("note")]
-    return ["## Flown with the radar shield: trained without it",
-            "The same checkpoint, the same 1000 evaluation episodes; only the agent's flight "
-            "options differ (agents/policies/shield.py; `python -m bench.shield_probe` "
-            "reproduces the comparison in process).", "\n".join(lines), *notes]
+    return ["## Flown with another radar shield than trained with",
+            "The same checkpoint, the same 1000 evaluation episodes; only the agent's radar "
+            "shield differs (agents/policies/shield.py: `shield_version=1` is the first shield, "
+            "2 also judges the heading flown each tick and lets a path reach a target near a "
+            "radar; `python -m bench.shield_probe` reproduces a comparison in process, "
+            "`acs-results --flown` these rows). Training time is the source run's.",
+            "\n".join(lines), *notes]
 
 
 MIN_EPISODES = 30
@@ -318,7 +344,8 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
         parts += episodes_parts(docs, scenario, agents)
     parts += transfer_section(records)
     parts += flown_section(records)
-    parts += ablation_parts(variants, {v.name: v.change for v in VARIANTS})
+    parts += ablation_parts(variants, {v.name: v.change for v in VARIANTS},
+                            [r for r in records if r.run.get("flight")])
     parts += peers_parts(records)
     if tail:
         parts.append(tail.strip())
