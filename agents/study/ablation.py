@@ -67,13 +67,17 @@ VARIANTS = (
     Variant("shield2", "shield version 2: also judges the heading flown this tick, and a "
             "path may reach a target near a radar (`shield_version=2`)",
             ("shield_margin_m=250", "shield_version=2")),
+    Variant("shield2-gamma99", "shield2 + discount 0.99 (a horizon of ~100 s, not ~20 s)",
+            ("shield_margin_m=250", "shield_version=2", "gamma=0.99")),
+    Variant("shield2-repeat4", "shield2 + a decision every 4 ticks (`action_repeat=4`)",
+            ("shield_margin_m=250", "shield_version=2", "action_repeat=4")),
 )
 """The screening rows, in the order of the table."""
 
-FULL = ("demo4-bc1", "route", "avoid", "shield", "shield2")
+FULL = ("demo4-bc1", "route", "avoid", "shield", "shield2", "shield2-gamma99", "shield2-repeat4")
 """The variants trained on the full budget with 3 seeds: ``demo4-bc1`` had the most arrivals
 in the first screening; ``route``, ``avoid`` and ``shield`` came after it (docs/training.md,
-Fifth round), ``shield2`` after those (Sixth round)."""
+Fifth round), ``shield2`` and its two longer horizons after those (Sixth round)."""
 
 SCREEN_MINUTES = 6.0
 """Budget of each screening row."""
