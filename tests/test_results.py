@@ -150,3 +150,16 @@ def test_flown_seeds_get_a_mean_row_and_count_for_the_goals(tmp_path: Path) -> N
         in flown
     assert "best flown group `wargame3-maddpg-shield-full-shield2-flown`, mean of 3 seed(s)" \
         in text
+
+
+def test_a_goal_is_reached_only_by_three_seeds(tmp_path: Path) -> None:
+    results, docs = tmp_path / "results", tmp_path / "docs"
+    for seed in range(3):
+        flown_record(results, f"wargame3-maddpg-shield-full-s{seed}", seed, 2, 600.0, 2.5)
+    lucky = flown_record(results, "wargame3-maddpg-s2", 2, 2, 400.0, 2.95)
+    report = json.loads((results / lucky / "eval.json").read_text())
+    (results / lucky / "eval.json").write_text(json.dumps({**report, "success_rate": 0.9}))
+    goals = render(results, docs, "# Results").read_text().split("### Goals")[1]
+    line = next(x for x in goals.splitlines() if x.startswith("- wargame, 3 UAVs"))
+    assert "**not reached** — best flown group `wargame3-maddpg-shield2-flown`, mean of 1" in line
+    assert "best with 3 seeds: flown group `wargame3-maddpg-shield-full-shield2-flown`" in line

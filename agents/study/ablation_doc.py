@@ -61,10 +61,28 @@ def _full_groups(records: list[RunRecord]) -> dict[tuple[int, str], list[RunReco
     return groups
 
 
+SEEDS_ASKED = 3
+"""Seeds the issue asks for each goal."""
+
+
+def _best(groups: dict[str, list[RunRecord]]) -> tuple[str, list[RunRecord], dict[str, float]]:
+    """The group with the best mean success, and its seed means."""
+    name, full = max(groups.items(), key=lambda g: _seed_mean(g[1], "success_rate")[0])
+    return name, full, {k: _seed_mean(full, k)[0] for k in ("success_rate", "steps_per_episode",
+                                                            "arrivals_per_episode")}
+
+
+def _said(name: str, full: list[RunRecord], got: dict[str, float]) -> str:
+    kind = "flown group" if name.endswith("-flown") else "variant"
+    return (f"{kind} `{name}`, mean of {len(full)} seed(s): {got['success_rate']:.1%} success, "
+            f"{got['steps_per_episode']:.1f} steps, {got['arrivals_per_episode']:.2f} arrivals")
+
+
 def goal_lines(records: list[RunRecord], flown: list[RunRecord] = ()) -> list[str]:
     """One line per goal of issue 13, judged on the mean over the seeds of the full variant,
     or of the group of ``flown`` records (a trained policy flown with another shield), with
-    the best mean success."""
+    the best mean success; reached only by a group of :data:`SEEDS_ASKED` seeds, whose best
+    is named too when a group of fewer seeds does better."""
     groups, lines = _full_groups(records), []
     for record in sorted(flown, key=lambda r: r.run["seed"]):
         groups.setdefault((int(record.run["agents"]), flown_group(record)), []).append(record)
@@ -75,16 +93,18 @@ def goal_lines(records: list[RunRecord], flown: list[RunRecord] = ()) -> list[st
         if not mine:
             lines.append(f"{head}: no full run recorded.")
             continue
-        name, full = max(mine.items(), key=lambda g: _seed_mean(g[1], "success_rate")[0])
-        got = {k: _seed_mean(full, k)[0] for k in ("success_rate", "steps_per_episode",
-                                                   "arrivals_per_episode")}
-        reached = (got["success_rate"] >= success and got["steps_per_episode"] <= steps
-                   and got["arrivals_per_episode"] >= arrivals)
-        kind = "flown group" if name.endswith("-flown") else "variant"
-        lines.append(f"{head}: **{'reached' if reached else 'not reached'}** — best {kind} "
-                     f"`{name}`, mean of {len(full)} seed(s): {got['success_rate']:.1%} "
-                     f"success, {got['steps_per_episode']:.1f} steps, "
-                     f"{got['arrivals_per_episode']:.2f} arrivals.")
+        name, full, got = _best(mine)
+        seeded = {v: m for v, m in mine.items() if len(m) >= SEEDS_ASKED}
+        reached = False
+        if seeded:
+            _, _, judged = _best(seeded)
+            reached = (judged["success_rate"] >= success and judged["steps_per_episode"] <= steps
+                       and judged["arrivals_per_episode"] >= arrivals)
+        verdict = "reached" if reached else "not reached"
+        line = f"{head}: **{verdict}** — best {_said(name, full, got)}"
+        if seeded and name not in seeded:
+            line += f"; best with {SEEDS_ASKED} seeds: {_said(*_best(seeded))}"
+        lines.append(line + ".")
     return lines
 
 

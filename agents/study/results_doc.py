@@ -231,11 +231,13 @@ def flown_section(records: list[RunRecord]) -> list[str]:
     groups: dict[str, list[RunRecord]] = defaultdict(list)
     for record in sorted(flown, key=lambda r: (r.run["agents"], flown_group(r), r.run["seed"])):
         groups[flown_group(record)].append(record)
+    shown: set[str] = set()
     for group, members in groups.items():
         for record in members:
             options = ", ".join(f"`{k}={v:g}`" for k, v in record.run["flight"].items())
             source = by_name.get(record.run.get("source", ""))
-            if source is not None:
+            if source is not None and source.name not in shown:
+                shown.add(source.name)
                 lines.append(_row(f"{source.name} as trained", source))
             lines.append(_row(f"{record.run.get('source', '?')} flown with {options}", record))
         if len(members) > 1:
