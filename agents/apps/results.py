@@ -225,11 +225,12 @@ def write_page(args: argparse.Namespace) -> int:
 
 
 def ship(results: Path) -> dict[str, str]:
-    """Ship the best checkpoint of every group of runs, ablation full runs and flown copies
+    """Ship the best checkpoint of every group of Table-1 runs, and of the ablation's full runs
+    and flown copies the one that beats its task's shipped best
     (:func:`~agents.study.reproduce.ship_best`), saying what was shipped."""
-    candidates = [*default_runs(), *(r for r in ablation_runs() if r.variant.endswith("-full")),
-                  *flown_runs()]
-    shipped = ship_best(candidates, results)
+    shipped = ship_best(default_runs(), results)
+    challengers = [*(r for r in ablation_runs() if r.variant.endswith("-full")), *flown_runs()]
+    shipped.update(ship_best(challengers, results, winners_only=True))
     for group, name in shipped.items():
         print(f"shipped {name} as policies/{group}/policy.pt")
     return shipped

@@ -16,7 +16,7 @@ import shlex
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -252,7 +252,7 @@ class Shippable(Protocol):
 
 
 def ship_best(runs: Sequence[Shippable], results: Path = RESULTS_DIR,
-              policies: Path = POLICIES_DIR) -> dict[str, str]:
+              policies: Path = POLICIES_DIR, winners_only: bool = False) -> dict[str, str]:
     """Copy the best evaluated checkpoint of every group to ``policies/<group>/``, and name
     the best group of each scenario and agent count in ``policies/best.json`` (what
     ``acs-demo``, ``acs-agent --shipped`` and the compose agent fly), so no checkpoint is
@@ -262,7 +262,9 @@ def ship_best(runs: Sequence[Shippable], results: Path = RESULTS_DIR,
     episode, then fewest steps. A task's entry in ``best.json`` changes only to a group that
     beats the one it names (judged on the evaluation of that group's ``origin.json`` run).
     Returns group -> shipped run name. Groups whose checkpoints are not on this machine keep
-    what ``policies/`` holds.
+    what ``policies/`` holds. ``winners_only`` ships only the group that would become its
+    task's entry in ``best.json`` (for the ablation's and the flown groups, so that
+    ``policies/`` does not fill up with the checkpoint of every variant).
     """
     def score(name: str) -> tuple[float, float, float]:
         report = json.loads((results / name / "eval.json").read_text())
@@ -273,9 +275,12 @@ def ship_best(runs: Sequence[Shippable], results: Path = RESULTS_DIR,
     for run in runs:
         if is_done(run, results) and (RUNS_DIR / run.name / "policy.pt").exists():
             groups.setdefault(run.group, []).append(run)
+    best_of = {group: max(members, key=lambda r: score(r.name))
+               for group, members in groups.items()}
+    if winners_only:
+        best_of = _task_winners(best_of, score, results, policies)
     shipped: dict[str, str] = {}
-    for group, members in groups.items():
-        best = max(members, key=lambda r: score(r.name))
+    for group, best in best_of.items():
         source = RUNS_DIR / best.name / "policy.pt"
         target = policies / group / "policy.pt"
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -295,6 +300,26 @@ def ship_best(runs: Sequence[Shippable], results: Path = RESULTS_DIR,
     if shipped:
         write_json_atomic(index_path, dict(sorted(index.items())))
     return shipped
+
+
+def _task_winners(best_of: dict[str, Shippable], score: Callable[[str], tuple],
+                  results: Path, policies: Path) -> dict[str, Shippable]:
+    """The groups of ``best_of`` (group -> its best run) whose best beats every other group
+    of its task and what ``best.json`` names for the task now."""
+    index_path = policies / "best.json"
+    index = json.loads(index_path.read_text()) if index_path.exists() else {}
+    winners: dict[str, Shippable] = {}
+    for group, run in best_of.items():
+        task = f"{run.scenario}{run.agents}"
+        rivals = [r for g, r in best_of.items()
+                  if g != group and f"{r.scenario}{r.agents}" == task]
+        current = _shipped_run(policies, index.get(task))
+        if current is not None and (results / current / "eval.json").exists() \
+                and score(run.name) <= score(current):
+            continue
+        if all(score(run.name) > score(r.name) for r in rivals):
+            winners[group] = run
+    return winners
 
 
 def _shipped_run(policies: Path, group: str | None) -> str | None:
