@@ -107,22 +107,26 @@ READING = """\
   vectorised env) is what they would need first.
 - **Steps.** An episode ends when every target is found; episodes where that never happens
   count their 1000 steps, so the steps column mixes speed and failure.
-- **Detections.** No policy here keeps its UAVs out of the radars: about 2 of 3 (3 of 4)
-  UAVs are seen at some point of an episode by the learned policies, more than by the greedy
-  one, which ignores radars (see its rows). A detection penalty five times larger does not
-  fix it: it costs most of the arrivals and barely changes detections (docs/training.md,
-  Third round).
+- **Detections.** Without a shield no learned policy keeps its UAVs out of the radars: about
+  2 of 3 (3 of 4) UAVs are seen at some point of an episode, more than by the greedy policy,
+  which ignores radars (see its rows). A detection penalty five times larger does not fix it:
+  it costs most of the arrivals and barely changes detections (docs/training.md, Third
+  round). Behind the radar shield's version 2, 0.02 UAVs are seen per episode.
 - **The paper's numbers** come with no interval, seed count or training time; its task may
   be harder than ours (our greedy policy already beats its Table 1 on steps and arrivals).
 - **Issue 13 (avoiding the radars).** Of the options tried (a decision interval, planner
   demonstrations with behaviour cloning, rewards without the distance term, measured along
-  radar-free routes or with radars that repel, and a radar shield), only the shield moves
-  success far: trained with it for 30 minutes, MADDPG succeeds in 57-69 % of the evaluation
-  episodes (3 seeds; the best, 68.6 %, is what the main job now flies), and the Table-1
-  policy, trained without it, succeeds in 68.4 % when flown with it (8.2 % without). None
-  reaches the issue's 80 %, 429 steps and 2.9 arrivals. The machine was loaded by other work
-  during these runs: compare rows by their `updates` column, not their minutes. docs/training.md
-  (Options for avoiding the radars, Fourth and Fifth rounds) says what was tried.
+  radar-free routes or with radars that repel, a longer horizon, and a radar shield), only the
+  shield moves success far. Its version 2, which judges the heading the UAV will really fly
+  each tick rather than the one commanded: trained with it for 30 minutes, MADDPG succeeds in
+  67-78 % of the evaluation episodes (3 seeds, mean 74.0 %; version 1: 62.9 %), and the
+  Table-1 policy, trained without any shield, succeeds in 83.9 % when flown behind it (8.2 %
+  without), in 540.6 steps with 2.79 arrivals: the main job's policy now. The issue's 80 %,
+  429 steps and 2.9 arrivals on 3 seeds are not reached: the success is, by one seed, but the
+  steps and arrivals are not, because 15-20 % of episodes still run out of steps. The machine
+  was loaded by other work during these runs: compare rows by their `updates` column, not
+  their minutes. docs/training.md (Options for avoiding the radars, Fourth to Sixth rounds)
+  says what was tried.
 """
 """Fixed commentary after the tables (its figures are quoted from docs/training.md)."""
 

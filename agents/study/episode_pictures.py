@@ -183,7 +183,7 @@ def policy_for(spec: str, info: EngineInfo) -> tuple[FramePolicy, str]:
         return RadarAwarePlanner(info), "scripted, knows the layout"
     learned = LearnedPolicy.from_checkpoint(spec, info)
     hp = learned.learner.hparams
-    how = (f"radar shield, {hp.shield_margin_m:g} m margin"
+    how = (f"radar shield {hp.shield_version}, {hp.shield_margin_m:g} m margin"
            if hp.shield_margin_m > 0 else "no shield")
     return with_options(learned, info, train=False), f"{ALGO_NAMES.get(hp.algo, hp.algo)}, {how}"
 

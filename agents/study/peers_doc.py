@@ -15,8 +15,10 @@ OURS = (
     ("wargame3-maddpg-base-full-s0", "ours, MADDPG, reproduction settings, 30 min, seed 0"),
     ("wargame3-mardpg-s0-continued", "ours, fast-MARDPG, 30 min, seed 0"),
     ("wargame3-maddpg-s0", "ours, MADDPG, Table-1 run, 12 min, seed 0"),
-    ("wargame3-maddpg-shield-full-s2", "ours, MADDPG with the radar shield, 30 min, seed 2 "
-                                       "(the shipped policy)"),
+    ("wargame3-maddpg-shield-full-s2", "ours, MADDPG with the radar shield (version 1), "
+                                       "30 min, seed 2"),
+    ("wargame3-maddpg-shield2-full-s0", "ours, MADDPG with the radar shield (version 2), "
+                                        "30 min, seed 0"),
 )
 """Our runs the peers are set beside: (run name, row label); rows not recorded are left out."""
 STEPS_SAID = (("frames", "env steps"), ("transitions", "env steps (transitions of all worlds)"),
