@@ -28,6 +28,7 @@ from agents.learn.hparams import SHIELD_VERSIONS
 from agents.learn.registry import make_learner
 from agents.policies.learned import LearnedPolicy
 from agents.policies.options import shield_for
+from agents.policies.shield import LOOKAHEAD_M
 from agents.study.metrics import EpisodeTracker, summarise
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
@@ -37,13 +38,13 @@ COLUMNS = ("success_rate", "steps_per_episode", "arrivals_per_episode",
 
 
 def fly(checkpoint: str, agents: int, margin: float, episodes: int, seed: int,
-        version: int = 2) -> dict:
+        version: int = 2, lookahead_m: float = LOOKAHEAD_M) -> dict:
     """Summary of ``episodes`` episodes of ``checkpoint`` flown with shield ``version`` of
-    ``margin``."""
+    ``margin`` and ``lookahead_m``."""
     backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=agents), n_worlds=32))
     info = backend.info.engine
     policy = LearnedPolicy.from_checkpoint(checkpoint, info)
-    flying = shield_for(policy, margin, version, info) if margin > 0 else policy
+    flying = shield_for(policy, margin, version, info, lookahead_m) if margin > 0 else policy
     tracker = EpisodeTracker(info.n_targets)
     frame = backend.reset(seed=seed)
     tracker.add(frame)
@@ -57,17 +58,19 @@ def fly(checkpoint: str, agents: int, margin: float, episodes: int, seed: int,
     return summarise(tracker.records[:episodes])
 
 
-def save_shielded(checkpoint: str, out: str, margin: float, version: int = 2) -> None:
-    """Write ``checkpoint`` to ``out`` with ``shield_margin_m = margin`` and
-    ``shield_version = version`` in its hyperparameters (weights unchanged; its meta records
-    the source, the margin and the version)."""
+def save_shielded(checkpoint: str, out: str, margin: float, version: int = 2,
+                  lookahead_m: float = LOOKAHEAD_M) -> None:
+    """Write ``checkpoint`` to ``out`` with ``shield_margin_m = margin``, ``shield_version =
+    version`` and ``shield_lookahead_m = lookahead_m`` in its hyperparameters (weights
+    unchanged; its meta records the source and the shield)."""
     ckpt = load_checkpoint(checkpoint)
-    hparams = dataclasses.replace(ckpt.hparams, shield_margin_m=margin, shield_version=version)
+    hparams = dataclasses.replace(ckpt.hparams, shield_margin_m=margin, shield_version=version,
+                                  shield_lookahead_m=lookahead_m)
     learner = make_learner(hparams, ckpt.learner.n_agents, ckpt.learner.obs_size)
     learner.load_state_dict(ckpt.learner.state_dict())
     save_checkpoint(out, learner, hparams,
                     {**ckpt.meta, "flown_from": str(checkpoint), "shield_margin_m": margin,
-                     "shield_version": version})
+                     "shield_version": version, "shield_lookahead_m": lookahead_m})
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,14 +83,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=12345)
     p.add_argument("--shield-version", type=int, choices=SHIELD_VERSIONS, default=2,
                    help="which shield (Hyperparameters.shield_version; default 2)")
+    p.add_argument("--lookahead", type=float, default=LOOKAHEAD_M, metavar="M",
+                   help="how far ahead a heading must be clear, m (shield_lookahead_m)")
     p.add_argument("--save", default=None, metavar="OUT",
                    help="write a copy flown with the first margin instead of flying")
     args = p.parse_args(argv)
-    if args.episodes < 1 or any(m < 0 for m in args.margins):
-        p.error("--episodes must be positive and --margins not negative")
+    if args.episodes < 1 or any(m < 0 for m in args.margins) or not args.lookahead > 0:
+        p.error("--episodes and --lookahead must be positive and --margins not negative")
     if args.save:
         try:
-            save_shielded(args.checkpoint, args.save, args.margins[0], args.shield_version)
+            save_shielded(args.checkpoint, args.save, args.margins[0], args.shield_version,
+                          args.lookahead)
         except (CheckpointError, ValueError) as exc:
             print(f"shield_probe: error: {exc}", file=sys.stderr)
             return 2
@@ -99,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     for margin in args.margins:
         try:
             report = fly(args.checkpoint, args.agents, margin, args.episodes, args.seed,
-                         args.shield_version)
+                         args.shield_version, args.lookahead)
         except (CheckpointError, ValueError) as exc:
             print(f"shield_probe: error: {exc}", file=sys.stderr)
             return 2

@@ -23,6 +23,10 @@ def test_names_follow_the_source_group_and_the_shield() -> None:
     assert run.group == "wargame3-maddpg-shield-full-shield2-flown"
     assert run.name == "wargame3-maddpg-shield-full-shield2-flown-s1"
     assert run.flight == {"shield_margin_m": 250.0, "shield_version": 2}
+    short = FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2, 450.0)
+    assert short.name == "wargame3-maddpg-shield2-look450-flown-s2"
+    assert short.flight["shield_lookahead_m"] == 450.0
+    assert short.save_command(Path("x.pt"))[-2:] == ["--lookahead", "450"]
     names = [r.name for r in flown_runs()]
     assert len(names) == len(set(names))
     assert "wargame3-maddpg-shield1-flown-s2" in names   # the recorded first-shield row

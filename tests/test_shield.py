@@ -141,6 +141,15 @@ def test_the_version_is_checked_written_with_the_shield_and_old_checkpoints_keep
         Hyperparameters(shield_margin_m=250.0, shield_version=3)
 
 
+def test_the_look_ahead_is_a_checked_optional_hyperparameter_the_agent_flies() -> None:
+    assert "shield_lookahead_m" not in Hyperparameters(shield_margin_m=250.0).to_dict()
+    assert Hyperparameters(shield_lookahead_m=450.0).to_dict()["shield_lookahead_m"] == 450.0
+    with pytest.raises(ValueError, match="shield_lookahead_m"):
+        Hyperparameters(shield_lookahead_m=0.0)
+    backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=3), n_worlds=2))
+    assert shield_for(object(), 250.0, 2, backend.info.engine, 450.0).lookahead_m == 450.0
+
+
 def test_version_2_takes_the_engine_figures_and_drops_a_part_it_lacks() -> None:
     backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=3), n_worlds=2))
     info = backend.info.engine

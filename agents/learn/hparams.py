@@ -114,6 +114,9 @@ class Hyperparameters:
     ends a heading's look-ahead where it finds an unfound target (a target near a radar can
     be reached). A checkpoint saved before versions existed loads as 1; written whenever the
     shield is on."""
+    shield_lookahead_m: float = 900.0
+    """How far ahead a heading must be clear of every radar's disc for the shield to let it
+    pass (``agents.policies.shield.LOOKAHEAD_M``; about 26 s at 35 m/s)."""
 
     def __post_init__(self) -> None:
         check_algo(self.algo)
@@ -140,6 +143,8 @@ class Hyperparameters:
                              f"{self.demo_worlds} and {self.bc_weight}")
         if not self.shield_margin_m >= 0:
             raise ValueError(f"shield_margin_m must be >= 0, got {self.shield_margin_m}")
+        if not self.shield_lookahead_m > 0:
+            raise ValueError(f"shield_lookahead_m must be > 0, got {self.shield_lookahead_m}")
         if self.shield_version not in SHIELD_VERSIONS:
             raise ValueError(f"shield_version must be one of {SHIELD_VERSIONS}, "
                              f"got {self.shield_version}")
@@ -186,7 +191,8 @@ class Hyperparameters:
 
 SHIELD_VERSIONS = (1, 2)
 """The radar shields ``shield_version`` can name (``agents.policies.shield``)."""
-OPTIONAL_FIELDS = ("action_repeat", "demo_worlds", "bc_weight", "bc_q_filter", "shield_margin_m")
+OPTIONAL_FIELDS = ("action_repeat", "demo_worlds", "bc_weight", "bc_q_filter", "shield_margin_m",
+                   "shield_lookahead_m")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Hyperparameters)}
 

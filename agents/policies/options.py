@@ -13,7 +13,7 @@ from acs_bridge.engine import EngineInfo
 from agents.policies.decisions import FramePolicy, HeldCommands
 from agents.policies.demonstrations import DemonstrationMix
 from agents.policies.learned import LearnedPolicy
-from agents.policies.shield import RadarShield
+from agents.policies.shield import LOOKAHEAD_M, RadarShield
 
 
 def with_options(policy: LearnedPolicy, info: EngineInfo, train: bool) -> FramePolicy:
@@ -29,20 +29,21 @@ def with_options(policy: LearnedPolicy, info: EngineInfo, train: bool) -> FrameP
     if hp.action_repeat > 1:
         flying = HeldCommands(flying, hp.action_repeat)
     if hp.shield_margin_m > 0:   # outermost: every tick's command is shielded, held or not
-        flying = shield_for(flying, hp.shield_margin_m, hp.shield_version, info)
+        flying = shield_for(flying, hp.shield_margin_m, hp.shield_version, info,
+                            hp.shield_lookahead_m)
     return flying
 
 
-def shield_for(policy: FramePolicy, margin_m: float, version: int,
-               info: EngineInfo) -> RadarShield:
+def shield_for(policy: FramePolicy, margin_m: float, version: int, info: EngineInfo,
+               lookahead_m: float = LOOKAHEAD_M) -> RadarShield:
     """``policy`` behind radar shield ``version`` (``Hyperparameters.shield_version``) of
-    ``margin_m``: version 2 takes the engine's turn rate and sensing range from
-    ``info.details`` (a figure the engine does not report turns its part off)."""
+    ``margin_m`` and ``lookahead_m``: version 2 takes the engine's turn rate and sensing
+    range from ``info.details`` (a figure the engine does not report turns its part off)."""
     if version == 1:
-        return RadarShield(policy, margin_m, info.v_min)
+        return RadarShield(policy, margin_m, info.v_min, lookahead_m)
     details = info.details
     turn_deg = _number(details.get("turn_rate_max_deg"))
-    return RadarShield(policy, margin_m, info.v_min,
+    return RadarShield(policy, margin_m, info.v_min, lookahead_m,
                        turn_max_rad=math.radians(turn_deg) * info.dt,
                        sensing_m=_number(details.get("surveillance_range_m")))
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from agents.policies.shield import LOOKAHEAD_M
 from agents.study.reproduce import (
     EVAL_EPISODES,
     EVAL_WORLDS,
@@ -30,6 +31,9 @@ from agents.study.reproduce import (
 
 SHIELD_MARGIN_M = 250.0
 """The margin every flown run's shield keeps (as the ``shield`` variants were trained with)."""
+SHORT_LOOKAHEAD_M = 450.0
+"""The shorter look-ahead tried (the best of 300-1300 m in an in-process probe of 200
+episodes: docs/training.md, Sixth round)."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,8 @@ class FlownRun:
     algo: str
     shield_version: int
     """The shield it is flown with (``Hyperparameters.shield_version``)."""
+    lookahead_m: float = LOOKAHEAD_M
+    """The shield's look-ahead (``Hyperparameters.shield_lookahead_m``)."""
 
     @property
     def source(self) -> str:
@@ -54,7 +60,8 @@ class FlownRun:
     @property
     def group(self) -> str:
         """Flown runs that differ only in the source's seed share a group."""
-        return f"{self.source_group}-shield{self.shield_version}-flown"
+        look = "" if self.lookahead_m == LOOKAHEAD_M else f"-look{self.lookahead_m:g}"
+        return f"{self.source_group}-shield{self.shield_version}{look}-flown"
 
     @property
     def name(self) -> str:
@@ -64,13 +71,18 @@ class FlownRun:
     @property
     def flight(self) -> dict[str, float]:
         """The flight options it adds to the source's hyperparameters."""
-        return {"shield_margin_m": SHIELD_MARGIN_M, "shield_version": self.shield_version}
+        flight = {"shield_margin_m": SHIELD_MARGIN_M, "shield_version": self.shield_version}
+        if self.lookahead_m != LOOKAHEAD_M:
+            flight["shield_lookahead_m"] = self.lookahead_m
+        return flight
 
     def save_command(self, checkpoint: Path) -> list[str]:
         """The command that writes the shielded copy of ``checkpoint``."""
         return ["python", "-m", "bench.shield_probe", str(checkpoint),
                 "--save", str(RUNS_DIR / self.name / "policy.pt"),
-                "--margins", f"{SHIELD_MARGIN_M:g}", "--shield-version", str(self.shield_version)]
+                "--margins", f"{SHIELD_MARGIN_M:g}", "--shield-version", str(self.shield_version),
+                *(["--lookahead", f"{self.lookahead_m:g}"] if self.lookahead_m != LOOKAHEAD_M
+                  else [])]
 
     def eval_command(self) -> list[str]:
         """The ``acs-eval`` command line of the shielded copy."""
@@ -82,12 +94,16 @@ class FlownRun:
 def flown_runs() -> list[FlownRun]:
     """The flown rows: the 3-UAV Table-1 MADDPG policy (trained without a shield) behind
     shield version 1; version 2 on the 3-UAV runs trained with version 1 (seeds 0-2) and on
-    the Table-1 MADDPG policies of both tasks."""
+    the Table-1 MADDPG policies of both tasks; version 2 with the shorter look-ahead on the
+    3-UAV Table-1 policy and on the runs trained with version 2 (seeds 0-2)."""
     runs = [FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 1)]   # the first shield
     runs += [FlownRun("wargame3-maddpg-shield-full", seed, "wargame", 3, "maddpg", 2)
              for seed in (0, 1, 2)]
     runs.append(FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2))
     runs.append(FlownRun("wargame4-maddpg", 0, "wargame", 4, "maddpg", 2))
+    runs.append(FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2, SHORT_LOOKAHEAD_M))
+    runs += [FlownRun("wargame3-maddpg-shield2-full", seed, "wargame", 3, "maddpg", 2,
+                      SHORT_LOOKAHEAD_M) for seed in (0, 1, 2)]
     return runs
 
 
