@@ -121,7 +121,8 @@ READING = """\
   each tick rather than the one commanded: trained with it for 30 minutes, MADDPG succeeds in
   67-78 % of the evaluation episodes (3 seeds, mean 74.0 %; version 1: 62.9 %), and the
   Table-1 policy, trained without any shield, succeeds in 83.9 % when flown behind it (8.2 %
-  without), in 540.6 steps with 2.79 arrivals: the main job's policy now. The issue's 80 %,
+  without), in 540.6 steps with 2.79 arrivals, and in 84.4 % and 518.7 steps with the
+  shield's look-ahead cut from 900 m to 450 m: the main job's policy now. The issue's 80 %,
   429 steps and 2.9 arrivals on 3 seeds are not reached: the success is, by one seed, but the
   steps and arrivals are not, because 15-20 % of episodes still run out of steps. The machine
   was loaded by other work during these runs: compare rows by their `updates` column, not
