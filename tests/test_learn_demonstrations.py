@@ -27,10 +27,11 @@ def test_new_options_default_off_and_are_left_out_of_the_dict_until_set() -> Non
     assert (hp.action_repeat, hp.demo_worlds, hp.bc_weight, hp.bc_q_filter) == (1, 0, 0.0, False)
     assert not set(OPTIONAL_FIELDS) & set(hp.to_dict())
     hp = Hyperparameters.from_dict({"action_repeat": 4, "demo_worlds": 2, "bc_weight": 2,
-                                    "bc_q_filter": True, "shield_margin_m": 250})
+                                    "bc_q_filter": True, "shield_margin_m": 250,
+                                    "shield_lookahead_m": 450})
     assert {k: hp.to_dict()[k] for k in OPTIONAL_FIELDS} == {
         "action_repeat": 4, "demo_worlds": 2, "bc_weight": 2.0, "bc_q_filter": True,
-        "shield_margin_m": 250.0}
+        "shield_margin_m": 250.0, "shield_lookahead_m": 450.0}
     assert Hyperparameters.from_dict(hp.to_dict()) == hp
 
 
