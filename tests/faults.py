@@ -4,13 +4,14 @@
   where ``torch.load`` does not notice (no CRC is checked on tensor data).
 - :func:`nan_checkpoint` writes a valid checkpoint (good sidecar) whose actors output NaN.
 - :func:`descendants` lists a process's children, grandchildren, ... (from ``/proc``);
-  :func:`wait_gone` polls until given pids are gone, with a deadline.
+  :func:`wait_gone` waits (on pidfds) until given pids are gone, with a deadline.
 """
 
 from __future__ import annotations
 
 import io
 import os
+import select
 import shutil
 import struct
 import time
@@ -97,11 +98,30 @@ def alive(pid: int) -> bool:
 
 
 def wait_gone(pids: list[int], timeout_s: float) -> list[int]:
-    """Poll until every pid is gone or ``timeout_s`` passes; the pids still alive."""
+    """Wait until every pid has exited or ``timeout_s`` passes; the pids still alive.
+
+    Waits on each process's pidfd, which becomes readable when the process exits (a zombie
+    counts as gone, as in :func:`alive`), so no polling interval is guessed."""
     deadline = time.monotonic() + timeout_s
-    while (left := [p for p in pids if alive(p)]) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return left
+    fds: list[int] = []
+    for pid in pids:
+        try:
+            fds.append(os.pidfd_open(pid))
+        except ProcessLookupError:
+            continue    # already gone
+    try:
+        poller = select.poll()
+        for fd in fds:
+            poller.register(fd, select.POLLIN)
+        pending = set(fds)
+        while pending and (left_s := deadline - time.monotonic()) > 0:
+            for fd, _ in poller.poll(left_s * 1000):
+                poller.unregister(fd)
+                pending.discard(fd)
+    finally:
+        for fd in fds:
+            os.close(fd)
+    return [p for p in pids if alive(p)]
 
 
 def wait_descendants(pid: int, names: list[str], timeout_s: float) -> dict[int, str]:

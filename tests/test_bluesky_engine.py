@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from faults import wait_gone
 from pyproj import Geod
 
 from acs_bridge import keys
@@ -78,10 +79,8 @@ def running_bluesky() -> list[int]:
 def no_bluesky_left_behind() -> None:
     """After the module (its engine fixture closed too): no BlueSky process is left."""
     yield
-    deadline = time.monotonic() + 5.0   # the group gets SIGTERM, then SIGKILL: give it time
-    while running_bluesky() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not running_bluesky(), f"BlueSky processes left running: {running_bluesky()}"
+    left = wait_gone(running_bluesky(), 5.0)   # SIGTERM, then SIGKILL: give the group time
+    assert not left and not running_bluesky(), f"BlueSky processes left running: {left}"
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,7 @@ not say how much learning a run got.
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Sequence
 
 from agents.study.results_doc import (
     METRICS,
@@ -78,7 +79,7 @@ def _said(name: str, full: list[RunRecord], got: dict[str, float]) -> str:
             f"{got['steps_per_episode']:.1f} steps, {got['arrivals_per_episode']:.2f} arrivals")
 
 
-def goal_lines(records: list[RunRecord], flown: list[RunRecord] = ()) -> list[str]:
+def goal_lines(records: list[RunRecord], flown: Sequence[RunRecord] = ()) -> list[str]:
     """One line per goal of issue 13, judged on the mean over the seeds of the full variant,
     or of the group of ``flown`` records (a trained policy flown with another shield), with
     the best mean success; reached only by a group of :data:`SEEDS_ASKED` seeds, whose best
@@ -109,7 +110,7 @@ def goal_lines(records: list[RunRecord], flown: list[RunRecord] = ()) -> list[st
 
 
 def ablation_parts(records: list[RunRecord], changes: dict[str, str],
-                   flown: list[RunRecord] = ()) -> list[str]:
+                   flown: Sequence[RunRecord] = ()) -> list[str]:
     """Markdown blocks: the goals, the screening rows, the full runs per UAV count.
 
     ``changes`` maps a variant name to what it changes (``agents.study.ablation.VARIANTS``);

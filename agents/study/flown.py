@@ -107,8 +107,7 @@ def flown_runs() -> list[FlownRun]:
     return runs
 
 
-def source_checkpoint(run: FlownRun, results: Path = RESULTS_DIR,
-                      policies: Path = POLICIES_DIR) -> Path:
+def source_checkpoint(run: FlownRun, policies: Path = POLICIES_DIR) -> Path:
     """The source run's final checkpoint: ``runs/results/<source>/policy.pt``, else the
     shipped checkpoint whose ``origin.json`` names the source; ``RuntimeError`` if neither
     is on this machine (retrain the source first: ``acs-results --only SOURCE``)."""
@@ -126,7 +125,7 @@ def execute_flown(run: FlownRun, results: Path = RESULTS_DIR) -> dict[str, Any]:
     """Write the shielded copy of the source's checkpoint, evaluate it, and record it under
     ``results/<name>/``; returns the evaluation. ``RuntimeError`` if a step fails."""
     log = RUNS_DIR / run.name / "reproduce.log"
-    save = run.save_command(source_checkpoint(run, results))
+    save = run.save_command(source_checkpoint(run))
     run_logged(save, log, f"{run.name}: shielded copy")
     wall_s = run_logged(run.eval_command(), log, f"{run.name}: acs-eval")
     record = results / run.name

@@ -128,10 +128,7 @@ def table_section(scenario: str, agents: int, records: list[RunRecord]) -> str:
                 label += f" (continues {record.run['continues']})"
             lines.append(_row(label, record))
         if len(by_algo.get(algo, [])) > 1:
-            cells = [_fmt(k, *_seed_mean(by_algo[algo], k)) for k in METRICS]
-            success = _seed_mean(by_algo[algo], "success_rate")[0]
-            lines.append(f"| **ours, {ALGO_NAMES[algo]}, mean of {len(by_algo[algo])} seeds** "
-                         f"| — | {' | '.join(cells)} | {success:.1%} | — |")
+            lines.append(_mean_of_seeds(f"ours, {ALGO_NAMES[algo]}", by_algo[algo]))
     return "\n".join(lines)
 
 
