@@ -46,6 +46,7 @@ from acs_bridge.errors import (
     NewRunError,
 )
 from acs_bridge.following import RunFollowing
+from acs_bridge.frame_check import FrameChecking
 from acs_bridge.inbox import Inbox
 from acs_bridge.messages import (
     Command,
@@ -59,9 +60,7 @@ from acs_bridge.presence import Presence
 from acs_bridge.query import ask
 from acs_bridge.refill import fetch_history
 from acs_bridge.rejects import Rejections
-from acs_bridge.schema import ProtocolError
 from acs_bridge.session import open_client
-from acs_bridge.validate import read_frame
 from acs_bridge.wake_queue import WakeQueue
 from acs_bridge.zenoh_config import ZenohOptions
 
@@ -84,7 +83,7 @@ RESTART_CODES = frozenset({"future_tick", "stale_tick"})
 """Refusal codes a restarted server gives a command of the old run's ticks."""
 
 
-class Client(RunFollowing):
+class Client(FrameChecking, RunFollowing):
     """A lockstep client of one simulation; commands every UAV unless told otherwise.
 
     ``commands=False`` opens a listen-only client (trainer, evaluator): it follows frames and
@@ -172,37 +171,7 @@ class Client(RunFollowing):
         """Observer: frames of the first run the server no longer held when it joined."""
         return self._filler.before_join if self._filler is not None else 0
 
-    # -- reading what arrives --------------------------------------------------------------
-
-    def _decode(self, payload: bytes) -> Frame | None:
-        """A checked frame of this simulation (any run), or None (counted as rejected)."""
-        limits = self.info.limits
-        try:
-            frame = read_frame(payload, self.info.engine, limits.max_frame_bytes if limits
-                               else 0)
-        except ProtocolError as exc:
-            self.rejected.reject(exc.code, exc.reason)
-            return None
-        if frame.sim != self.sim:
-            self.rejected.reject("foreign_sim", f"a frame of simulation {frame.sim[:40]!r}")
-            return None
-        return frame
-
-    def _read(self, payload: bytes) -> Frame | None:
-        """A checked frame of the current run, or None (counted as rejected)."""
-        frame = self._decode(payload)
-        if frame is not None and frame.run != self.run:
-            self.rejected.reject("foreign_run", f"a frame of run {frame.run[:40]!r}, not "
-                                 f"{self.run}")
-            return None
-        return frame
-
-    def _reply_frame(self, payload: bytes) -> Frame:
-        """Parse a queried frame (``latest``, ``reset``); raises ProtocolError to skip it."""
-        frame = self._decode(payload)
-        if frame is None:
-            raise ProtocolError("malformed", "not a frame of this simulation")
-        return frame
+    # -- reading what arrives (checks: FrameChecking) -----------------------------------
 
     def _fetch_history(self, start: int, stop: int | None) -> Refill | None:
         """The history ``start``..``stop`` of the current run (None: no answer for it)."""

@@ -41,7 +41,8 @@ REFILL_TIMEOUT_S = 2.0
 
 class RunFollowing:
     """The run-following part of :class:`~acs_bridge.client.Client` (see the module doc);
-    the client provides the attributes below and ``_decode``, ``_reply_frame``, ``_place``."""
+    the client provides the attributes below, ``_place``, and ``_decode`` and ``_reply_frame``
+    (:class:`~acs_bridge.frame_check.FrameChecking`)."""
 
     sim: str
     info: RemoteInfo
