@@ -21,7 +21,7 @@ import statistics
 import time
 from collections.abc import Callable
 
-import acs_bridge.client
+import acs_bridge.frame_check
 from acs_bridge.engine import EngineInfo
 from acs_bridge.messages import Command, Frame
 from acs_bridge.validate import read_frame
@@ -109,12 +109,12 @@ def served_lines(seconds: float) -> list[str]:
     try:
         for label in ("eager", "lazy", "eager", "lazy"):
             # the client calls read_frame by this module global: point it at one mode
-            acs_bridge.client.read_frame = functools.partial(read_frame, lazy=label == "lazy")
+            acs_bridge.frame_check.read_frame = functools.partial(read_frame, lazy=label == "lazy")
             timed = served(1, seconds)
             lines.append(f"served K=1, client {label:<5}: median tick {timed.p50_us:7.1f} us "
                          f"({timed.iterations} ticks)")
     finally:
-        acs_bridge.client.read_frame = read_frame
+        acs_bridge.frame_check.read_frame = read_frame
     return lines
 
 

@@ -51,7 +51,7 @@ CLIENT_MARKS = (
     Mark("acs_bridge.messages", "Command.to_bytes", "send", "cmd_encoded"),
     Mark("acs_bridge.inbox", "Inbox.on_sample", "frame_callback", None),
     Mark("acs_bridge.inbox", "Inbox.get", None, "frame_dequeued"),
-    Mark("acs_bridge.client", "read_frame", None, "frame_read"),
+    Mark("acs_bridge.frame_check", "read_frame", None, "frame_read"),
     Mark("acs_bridge.client", "Client.step", None, "returned"),
 )
 """Where the client's marks are taken (:class:`acs_bridge.client.Client`)."""
