@@ -28,16 +28,18 @@ def test_new_options_default_off_and_are_left_out_of_the_dict_until_set() -> Non
     assert not set(OPTIONAL_FIELDS) & set(hp.to_dict())
     hp = Hyperparameters.from_dict({"action_repeat": 4, "demo_worlds": 2, "bc_weight": 2,
                                     "bc_q_filter": True, "shield_margin_m": 250,
-                                    "shield_lookahead_m": 450})
+                                    "shield_lookahead_m": 450, "homing_m": 1000})
     assert {k: hp.to_dict()[k] for k in OPTIONAL_FIELDS} == {
         "action_repeat": 4, "demo_worlds": 2, "bc_weight": 2.0, "bc_q_filter": True,
-        "shield_margin_m": 250.0, "shield_lookahead_m": 450.0}
+        "shield_margin_m": 250.0, "shield_lookahead_m": 450.0, "homing_m": 1000.0}
     assert Hyperparameters.from_dict(hp.to_dict()) == hp
 
 
 @pytest.mark.parametrize("values", [{"action_repeat": 0}, {"demo_worlds": -1},
                                     {"bc_weight": 1.0}, {"bc_q_filter": True, "demo_worlds": 0},
-                                    {"bc_q_filter": 1}, {"demo_worlds": True}])
+                                    {"bc_q_filter": 1}, {"demo_worlds": True},
+                                    {"homing_m": -1.0}, {"homing_m": float("nan")},
+                                    {"homing_m": float("inf")}])
 def test_bad_option_values_are_refused(values: dict) -> None:
     with pytest.raises(ValueError):
         Hyperparameters.from_dict(values)

@@ -8,16 +8,17 @@ mapping with :meth:`Hyperparameters.from_dict`, which rejects unknown keys, and 
 with :meth:`Hyperparameters.to_dict`. ``algo`` must name a learner of
 :data:`agents.learn.registry.LEARNERS`; fields only some learners read say which.
 
-The options of issue 13 (:data:`OPTIONAL_FIELDS`: the decision interval and learning from the
-radar-aware planner's demonstrations, docs/training.md) are written by ``to_dict`` only when
-they differ from their defaults, so the checkpoints, weights messages and ``hparams.json`` of
-runs that do not use them stay byte for byte what they were; ``from_dict`` fills in a missing
-one with its default.
+The options of issue 13 (:data:`OPTIONAL_FIELDS`: the decision interval, learning from the
+radar-aware planner's demonstrations, the radar shield and terminal homing, docs/training.md)
+are written by ``to_dict`` only when they differ from their defaults, so the checkpoints,
+weights messages and ``hparams.json`` of runs that do not use them stay byte for byte what
+they were; ``from_dict`` fills in a missing one with its default.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -117,6 +118,11 @@ class Hyperparameters:
     shield_lookahead_m: float = 900.0
     """How far ahead a heading must be clear of every radar's disc for the shield to let it
     pass (``agents.policies.shield.LOOKAHEAD_M``; about 26 s at 35 m/s)."""
+    homing_m: float = 0.0
+    """Terminal homing (``agents.policies.homing``): a UAV within this distance of its nearest
+    unfound target flies straight at it, in training and evaluation alike (the radar shield,
+    when on, still guards that heading; the trainer stores what was flown). 0: off, the
+    actors fly every tick."""
 
     def __post_init__(self) -> None:
         check_algo(self.algo)
@@ -145,6 +151,8 @@ class Hyperparameters:
             raise ValueError(f"shield_margin_m must be >= 0, got {self.shield_margin_m}")
         if not self.shield_lookahead_m > 0:
             raise ValueError(f"shield_lookahead_m must be > 0, got {self.shield_lookahead_m}")
+        if not (math.isfinite(self.homing_m) and self.homing_m >= 0):
+            raise ValueError(f"homing_m must be a finite number >= 0, got {self.homing_m}")
         if self.shield_version not in SHIELD_VERSIONS:
             raise ValueError(f"shield_version must be one of {SHIELD_VERSIONS}, "
                              f"got {self.shield_version}")
@@ -192,7 +200,7 @@ class Hyperparameters:
 SHIELD_VERSIONS = (1, 2)
 """The radar shields ``shield_version`` can name (``agents.policies.shield``)."""
 OPTIONAL_FIELDS = ("action_repeat", "demo_worlds", "bc_weight", "bc_q_filter", "shield_margin_m",
-                   "shield_lookahead_m")
+                   "shield_lookahead_m", "homing_m")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Hyperparameters)}
 

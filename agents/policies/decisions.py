@@ -28,6 +28,13 @@ class FramePolicy(Protocol):
         ...
 
 
+def forget_wrapped(policy: FramePolicy) -> None:
+    """Tell ``policy`` that a new run began, if it keeps state (has ``forget``)."""
+    forget = getattr(policy, "forget", None)
+    if forget is not None:
+        forget()
+
+
 class HeldCommands:
     """``policy``'s command at decision steps (every ``every`` episode steps), held between."""
 
@@ -41,9 +48,7 @@ class HeldCommands:
     def forget(self) -> None:
         """Drop the held commands and the wrapped policy's state (a new run began)."""
         self.held = None
-        forget = getattr(self.policy, "forget", None)
-        if forget is not None:
-            forget()
+        forget_wrapped(self.policy)
 
     def decisions(self, frame: Frame) -> np.ndarray:
         """(K,) bool: the worlds that choose a new command on ``frame``."""

@@ -1,4 +1,5 @@
-"""A learned policy as its hyperparameters fly it: demonstrations, decision interval, shield.
+"""A learned policy as its hyperparameters fly it: demonstrations, decision interval, homing,
+shield.
 
 :func:`with_options` is what ``acs-agent`` applies to every checkpoint or ``weights``
 message it flies; anything else that flies a checkpoint (``agents.study.episode_pictures``)
@@ -12,6 +13,7 @@ import math
 from acs_bridge.engine import EngineInfo
 from agents.policies.decisions import FramePolicy, HeldCommands
 from agents.policies.demonstrations import DemonstrationMix
+from agents.policies.homing import TerminalHoming
 from agents.policies.learned import LearnedPolicy
 from agents.policies.shield import LOOKAHEAD_M, RadarShield
 
@@ -19,15 +21,17 @@ from agents.policies.shield import LOOKAHEAD_M, RadarShield
 def with_options(policy: LearnedPolicy, info: EngineInfo, train: bool) -> FramePolicy:
     """``policy`` as its hyperparameters fly it: with the planner on the demonstration worlds
     when training (``demo_worlds``), its headings shielded from the radars
-    (``shield_margin_m``, ``shield_version``), and holding commands between decisions
-    (``action_repeat``);
-    ``policy`` itself when no option is set."""
+    (``shield_margin_m``, ``shield_version``), holding commands between decisions
+    (``action_repeat``), and flying straight at a target once within ``homing_m`` of it
+    (every tick, inside the shield); ``policy`` itself when no option is set."""
     hp = policy.learner.hparams
     flying: FramePolicy = policy
     if train and hp.demo_worlds > 0:
         flying = DemonstrationMix(policy, info, hp.demo_worlds)
     if hp.action_repeat > 1:
         flying = HeldCommands(flying, hp.action_repeat)
+    if hp.homing_m > 0:
+        flying = TerminalHoming(flying, hp.homing_m)
     if hp.shield_margin_m > 0:   # outermost: every tick's command is shielded, held or not
         flying = shield_for(flying, hp.shield_margin_m, hp.shield_version, info,
                             hp.shield_lookahead_m)

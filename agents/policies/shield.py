@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from acs_bridge.messages import Frame
-from agents.policies.decisions import FramePolicy
+from agents.policies.decisions import FramePolicy, forget_wrapped
 
 LOOKAHEAD_M = 900.0
 """How far ahead a heading must be clear: about 26 s at 35 m/s (600 m gave 71 % success to
@@ -171,9 +171,7 @@ class RadarShield:
 
     def forget(self) -> None:
         """Forget the wrapped policy's state (a new run began)."""
-        forget = getattr(self.policy, "forget", None)
-        if forget is not None:
-            forget()
+        forget_wrapped(self.policy)
 
     def act_frame(self, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
         """(K, N) speeds and (K, N, 3) ENU directions: the policy's, headings shielded."""

@@ -71,13 +71,18 @@ VARIANTS = (
             ("shield_margin_m=250", "shield_version=2", "gamma=0.99")),
     Variant("shield2-repeat4", "shield2 + a decision every 4 ticks (`action_repeat=4`)",
             ("shield_margin_m=250", "shield_version=2", "action_repeat=4")),
+    Variant("shield2-home1000", "shield2 + terminal homing: within 1 km of its nearest unfound "
+            "target a UAV flies straight at it (`homing_m=1000`, agents/policies/homing.py)",
+            ("shield_margin_m=250", "shield_version=2", "homing_m=1000")),
 )
 """The screening rows, in the order of the table."""
 
-FULL = ("demo4-bc1", "route", "avoid", "shield", "shield2", "shield2-gamma99", "shield2-repeat4")
+FULL = ("demo4-bc1", "route", "avoid", "shield", "shield2", "shield2-gamma99", "shield2-repeat4",
+        "shield2-home1000")
 """The variants trained on the full budget with 3 seeds: ``demo4-bc1`` had the most arrivals
 in the first screening; ``route``, ``avoid`` and ``shield`` came after it (docs/training.md,
-Fifth round), ``shield2`` and its two longer horizons after those (Sixth round)."""
+Fifth round), ``shield2`` and its two longer horizons after those (Sixth round), and
+``shield2-home1000`` after the orbits found in the Seventh."""
 
 SCREEN_MINUTES = 6.0
 """Budget of each screening row."""
