@@ -27,6 +27,10 @@ def test_names_follow_the_source_group_and_the_shield() -> None:
     assert short.name == "wargame3-maddpg-shield2-look450-flown-s2"
     assert short.flight["shield_lookahead_m"] == 450.0
     assert short.save_command(Path("x.pt"))[-2:] == ["--lookahead", "450"]
+    homed = FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2, 450.0, 1000.0)
+    assert homed.name == "wargame3-maddpg-shield2-look450-home1000-flown-s2"
+    assert homed.flight["homing_m"] == 1000.0
+    assert homed.save_command(Path("x.pt"))[-4:] == ["--lookahead", "450", "--homing", "1000"]
     names = [r.name for r in flown_runs()]
     assert len(names) == len(set(names))
     assert "wargame3-maddpg-shield1-flown-s2" in names   # the recorded first-shield row
@@ -56,7 +60,7 @@ def test_the_save_command_writes_a_copy_flown_behind_the_shield(
     source = tmp_path / "source.pt"
     shutil.copy(SHIPPED_3, source)
     shutil.copy(sidecar_path(SHIPPED_3), sidecar_path(source))
-    run = FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 1)
+    run = FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 1, homing_m=800.0)
     command = run.save_command(source)
     assert command[:3] == ["python", "-m", "bench.shield_probe"]
     done = subprocess.run([sys.executable, *command[1:]], capture_output=True, text=True,
@@ -64,3 +68,4 @@ def test_the_save_command_writes_a_copy_flown_behind_the_shield(
     assert done.returncode == 0, done.stderr
     copy = load_checkpoint(tmp_path / "runs" / "results" / run.name / "policy.pt")
     assert copy.hparams.shield_margin_m == 250.0 and copy.hparams.shield_version == 1
+    assert copy.hparams.homing_m == 800.0

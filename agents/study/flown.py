@@ -1,7 +1,8 @@
 """Checkpoints flown with other flight options than they were trained with, recorded like runs.
 
 A :class:`FlownRun` takes the final checkpoint of an earlier run (``source``), writes a copy
-whose hyperparameters carry the radar shield it is to be flown with (weights unchanged:
+whose hyperparameters carry the radar shield (and terminal homing, ``homing_m``) it is to be
+flown with (weights unchanged:
 ``python -m bench.shield_probe --save``), and evaluates the copy with ``acs-eval`` over the
 same 1000 episodes as every run. Its record goes to ``results/<name>/`` (``run.json`` names
 the ``source`` and the ``flight`` options, for the "Flown" table of docs/results.md); the copy
@@ -51,6 +52,8 @@ class FlownRun:
     """The shield it is flown with (``Hyperparameters.shield_version``)."""
     lookahead_m: float = LOOKAHEAD_M
     """The shield's look-ahead (``Hyperparameters.shield_lookahead_m``)."""
+    homing_m: float = 0.0
+    """Terminal homing radius (``Hyperparameters.homing_m``; 0: off)."""
 
     @property
     def source(self) -> str:
@@ -61,7 +64,8 @@ class FlownRun:
     def group(self) -> str:
         """Flown runs that differ only in the source's seed share a group."""
         look = "" if self.lookahead_m == LOOKAHEAD_M else f"-look{self.lookahead_m:g}"
-        return f"{self.source_group}-shield{self.shield_version}{look}-flown"
+        home = f"-home{self.homing_m:g}" if self.homing_m else ""
+        return f"{self.source_group}-shield{self.shield_version}{look}{home}-flown"
 
     @property
     def name(self) -> str:
@@ -74,6 +78,8 @@ class FlownRun:
         flight = {"shield_margin_m": SHIELD_MARGIN_M, "shield_version": self.shield_version}
         if self.lookahead_m != LOOKAHEAD_M:
             flight["shield_lookahead_m"] = self.lookahead_m
+        if self.homing_m:
+            flight["homing_m"] = self.homing_m
         return flight
 
     def save_command(self, checkpoint: Path) -> list[str]:
@@ -82,7 +88,8 @@ class FlownRun:
                 "--save", str(RUNS_DIR / self.name / "policy.pt"),
                 "--margins", f"{SHIELD_MARGIN_M:g}", "--shield-version", str(self.shield_version),
                 *(["--lookahead", f"{self.lookahead_m:g}"] if self.lookahead_m != LOOKAHEAD_M
-                  else [])]
+                  else []),
+                *(["--homing", f"{self.homing_m:g}"] if self.homing_m else [])]
 
     def eval_command(self) -> list[str]:
         """The ``acs-eval`` command line of the shielded copy."""
