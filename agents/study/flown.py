@@ -36,6 +36,12 @@ SHORT_LOOKAHEAD_M = 450.0
 """The shorter look-ahead tried (the best of 300-1300 m in an in-process probe of 200
 episodes: docs/training.md, Sixth round)."""
 
+HOMING_RADII_M = (500.0, 1000.0)
+"""The terminal homing radii flown on trained checkpoints: 500 m (the UAV must bring itself
+within 200 m of the sensing range) and 1 km."""
+WIDE_HOMING_M = 2000.0
+"""The widest homing radius flown, on the 4-UAV Table-1 policy only."""
+
 
 @dataclass(frozen=True)
 class FlownRun:
@@ -102,7 +108,10 @@ def flown_runs() -> list[FlownRun]:
     """The flown rows: the 3-UAV Table-1 MADDPG policy (trained without a shield) behind
     shield version 1; version 2 on the 3-UAV runs trained with version 1 (seeds 0-2) and on
     the Table-1 MADDPG policies of both tasks; version 2 with the shorter look-ahead on the
-    3-UAV Table-1 policy and on the runs trained with version 2 (seeds 0-2)."""
+    3-UAV Table-1 policy and on the runs trained with version 2 (seeds 0-2); and with
+    terminal homing: each radius of :data:`HOMING_RADII_M` on the 3-UAV runs trained with
+    version 2 (seeds 0-2), 1 km on the 3-UAV Table-1 policy, 1 and 2 km on the 4-UAV Table-1
+    policy and 1 km on the 4-UAV run trained with version 2."""
     runs = [FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 1)]   # the first shield
     runs += [FlownRun("wargame3-maddpg-shield-full", seed, "wargame", 3, "maddpg", 2)
              for seed in (0, 1, 2)]
@@ -111,6 +120,15 @@ def flown_runs() -> list[FlownRun]:
     runs.append(FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2, SHORT_LOOKAHEAD_M))
     runs += [FlownRun("wargame3-maddpg-shield2-full", seed, "wargame", 3, "maddpg", 2,
                       SHORT_LOOKAHEAD_M) for seed in (0, 1, 2)]
+    for radius in HOMING_RADII_M:   # + terminal homing (Seventh round)
+        runs += [FlownRun("wargame3-maddpg-shield2-full", seed, "wargame", 3, "maddpg", 2,
+                          SHORT_LOOKAHEAD_M, radius) for seed in (0, 1, 2)]
+    runs.append(FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2, SHORT_LOOKAHEAD_M,
+                         HOMING_RADII_M[1]))
+    runs += [FlownRun("wargame4-maddpg", 0, "wargame", 4, "maddpg", 2, homing_m=radius)
+             for radius in (*HOMING_RADII_M[1:], WIDE_HOMING_M)]
+    runs.append(FlownRun("wargame4-maddpg-shield2-full", 0, "wargame", 4, "maddpg", 2,
+                         homing_m=HOMING_RADII_M[1]))
     return runs
 
 
