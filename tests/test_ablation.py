@@ -58,3 +58,20 @@ def test_page_has_the_ablation_apart_from_table_1(tmp_path: Path) -> None:
     assert "wargame, 3 UAVs, goal success >= 80%" in text and "**reached**" in text
     assert "wargame, 4 UAVs" in text and "no full run recorded" in text
     assert "mean of 3 seeds" in text and "- `base`: trained alone." in text
+
+
+def test_a_goal_is_reached_by_any_three_seed_group_that_meets_all_of_it(tmp_path: Path) -> None:
+    results, docs = tmp_path / "results", tmp_path / "docs"
+    fast, slow = FULL[0], FULL[1]
+    for seed in (0, 1, 2):
+        _variant(results, f"wargame3-maddpg-{fast}-full-s{seed}", f"{fast}-full", 3, seed, 0.85)
+        _variant(results, f"wargame3-maddpg-{slow}-full-s{seed}", f"{slow}-full", 3, seed, 0.95)
+        eval_path = results / f"wargame3-maddpg-{slow}-full-s{seed}" / "eval.json"
+        report = json.loads(eval_path.read_text())
+        report["steps_per_episode"] = 500.0          # over the goal's 429
+        eval_path.write_text(json.dumps(report))
+    line = next(t for t in render(results, docs, "# Results").read_text().splitlines()
+                if t.startswith("- wargame, 3 UAVs, goal success"))
+    assert "**reached**" in line
+    assert f"best variant `{slow}-full`" in line
+    assert f"that reach it: variant `{fast}-full`, mean of 3 seed(s): 85.0% success" in line

@@ -1,11 +1,13 @@
 """Terminal homing: within a radius of its nearest unfound target, a UAV flies straight at it.
 
 Flown behind the radar shield, the learned 3-UAV policies bring their UAVs close to the last
-target and then circle it, 300-500 m out (the targets' sensing range is 300 m): over 200
-episodes in process, the 15 % that time out are nearly all such orbits (docs/training.md,
-Seventh round). :class:`TerminalHoming` wraps any frame policy and replaces the heading of
-each UAV within ``radius_m`` of its nearest unfound target with the bearing to that target
-(level, at the policy's speed); every other UAV keeps the policy's command. The learned
+target and then circle it a few hundred metres outside the 300 m at which a UAV finds it:
+over 200 episodes in process, homing within 500 m alone turns 77 % success into 95 % for the
+best-trained seed, so most of the 15-25 % of episodes that time out are such orbits
+(docs/training.md, Seventh round). :class:`TerminalHoming` wraps any frame policy and
+replaces the heading of each UAV within ``radius_m`` of its nearest unfound target with the
+bearing to that target (level, at the policy's speed); every other UAV keeps the policy's
+command. The learned
 policy still decides where each UAV goes until it is that close; the radar shield, outside
 the homing, still turns a homing heading that would enter a radar's range.
 

@@ -80,10 +80,11 @@ def _said(name: str, full: list[RunRecord], got: dict[str, float]) -> str:
 
 
 def goal_lines(records: list[RunRecord], flown: Sequence[RunRecord] = ()) -> list[str]:
-    """One line per goal of issue 13, judged on the mean over the seeds of the full variant,
-    or of the group of ``flown`` records (a trained policy flown with another shield), with
-    the best mean success; reached only by a group of :data:`SEEDS_ASKED` seeds, whose best
-    is named too when a group of fewer seeds does better."""
+    """One line per goal of issue 13, judged on the means over the seeds of each full variant
+    and each group of ``flown`` records (a trained policy flown with other flight options):
+    the group with the best mean success is named; a goal is reached only by a group of
+    :data:`SEEDS_ASKED` seeds whose means reach all three figures, and the best such group
+    (else the best of :data:`SEEDS_ASKED` seeds) is named too when it is not that one."""
     groups, lines = _full_groups(records), []
     for record in sorted(flown, key=lambda r: r.run["seed"]):
         groups.setdefault((int(record.run["agents"]), flown_group(record)), []).append(record)
@@ -96,17 +97,23 @@ def goal_lines(records: list[RunRecord], flown: Sequence[RunRecord] = ()) -> lis
             continue
         name, full, got = _best(mine)
         seeded = {v: m for v, m in mine.items() if len(m) >= SEEDS_ASKED}
-        reached = False
-        if seeded:
-            _, _, judged = _best(seeded)
-            reached = (judged["success_rate"] >= success and judged["steps_per_episode"] <= steps
-                       and judged["arrivals_per_episode"] >= arrivals)
-        verdict = "reached" if reached else "not reached"
+        meeting = {v: m for v, m in seeded.items()
+                   if _meets(_best({v: m})[2], success, steps, arrivals)}
+        verdict = "reached" if meeting else "not reached"
         line = f"{head}: **{verdict}** — best {_said(name, full, got)}"
-        if seeded and name not in seeded:
+        if meeting and name not in meeting:
+            line += f"; best of the {SEEDS_ASKED}-seed groups that reach it: " \
+                    f"{_said(*_best(meeting))}"
+        elif seeded and name not in seeded:
             line += f"; best with {SEEDS_ASKED} seeds: {_said(*_best(seeded))}"
         lines.append(line + ".")
     return lines
+
+
+def _meets(got: dict[str, float], success: float, steps: float, arrivals: float) -> bool:
+    """Whether seed means ``got`` reach a goal of success, steps and arrivals."""
+    return (got["success_rate"] >= success and got["steps_per_episode"] <= steps
+            and got["arrivals_per_episode"] >= arrivals)
 
 
 def ablation_parts(records: list[RunRecord], changes: dict[str, str],

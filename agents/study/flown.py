@@ -41,6 +41,9 @@ HOMING_RADII_M = (500.0, 1000.0)
 within 200 m of the sensing range) and 1 km."""
 WIDE_HOMING_M = 2000.0
 """The widest homing radius flown, on the 4-UAV Table-1 policy only."""
+FOUR_UAV_HOMING_M = 1500.0
+"""The homing radius the 4-UAV runs trained with 1 km of it are flown with (in process, 200
+episodes, seed 0: 82 % success at 1 km, 96.5 % at 1.5 km, 98.5 % at 2 km)."""
 
 
 @dataclass(frozen=True)
@@ -111,7 +114,8 @@ def flown_runs() -> list[FlownRun]:
     3-UAV Table-1 policy and on the runs trained with version 2 (seeds 0-2); and with
     terminal homing: each radius of :data:`HOMING_RADII_M` on the 3-UAV runs trained with
     version 2 (seeds 0-2), 1 km on the 3-UAV Table-1 policy, 1 and 2 km on the 4-UAV Table-1
-    policy and 1 km on the 4-UAV run trained with version 2."""
+    policy, 1 km on the 4-UAV run trained with version 2, and 1.5 km on the 4-UAV runs
+    trained with version 2 and 1 km of homing (seeds 0-2)."""
     runs = [FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 1)]   # the first shield
     runs += [FlownRun("wargame3-maddpg-shield-full", seed, "wargame", 3, "maddpg", 2)
              for seed in (0, 1, 2)]
@@ -129,6 +133,8 @@ def flown_runs() -> list[FlownRun]:
              for radius in (*HOMING_RADII_M[1:], WIDE_HOMING_M)]
     runs.append(FlownRun("wargame4-maddpg-shield2-full", 0, "wargame", 4, "maddpg", 2,
                          homing_m=HOMING_RADII_M[1]))
+    runs += [FlownRun("wargame4-maddpg-shield2-home1000-full", seed, "wargame", 4, "maddpg", 2,
+                      homing_m=FOUR_UAV_HOMING_M) for seed in (0, 1, 2)]
     return runs
 
 
