@@ -16,9 +16,11 @@ with the exploration std each message carries (and its ``pace_ticks``, docs/trai
 A learned agent always listens on ``acs/<sim>/weights`` and swaps in newer actor weights
 between ticks, without stopping; it logs ``weights version V in use`` each time. A learned
 policy trained with ``action_repeat`` M holds each command for M episode steps, in training
-and evaluation, and one with ``shield_margin_m`` has its headings shielded from the radars
-(``agents.policies.shield``); with ``demo_worlds`` D, ``--train`` flies worlds 0..D-1 with
-the radar-aware planner (docs/training.md, Options for avoiding the radars).
+and evaluation, one with ``shield_margin_m`` has its headings shielded from the radars
+(``agents.policies.shield``), one with ``homing_m`` flies each UAV within that distance of
+its nearest unfound target straight at it (``agents.policies.homing``); with
+``demo_worlds`` D, ``--train`` flies worlds 0..D-1 with the radar-aware planner
+(docs/training.md, Options for avoiding the radars).
 
 The agent joins at the server's latest frame, then answers each new frame of every world
 with one command for all UAVs. When the server restarts (a new run), it answers the new

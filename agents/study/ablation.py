@@ -74,15 +74,18 @@ VARIANTS = (
     Variant("shield2-home1000", "shield2 + terminal homing: within 1 km of its nearest unfound "
             "target a UAV flies straight at it (`homing_m=1000`, agents/policies/homing.py)",
             ("shield_margin_m=250", "shield_version=2", "homing_m=1000")),
+    Variant("shield2-home1500", "shield2 + terminal homing within 1.5 km (`homing_m=1500`)",
+            ("shield_margin_m=250", "shield_version=2", "homing_m=1500")),
 )
 """The screening rows, in the order of the table."""
 
 FULL = ("demo4-bc1", "route", "avoid", "shield", "shield2", "shield2-gamma99", "shield2-repeat4",
-        "shield2-home1000")
+        "shield2-home1000", "shield2-home1500")
 """The variants trained on the full budget with 3 seeds: ``demo4-bc1`` had the most arrivals
 in the first screening; ``route``, ``avoid`` and ``shield`` came after it (docs/training.md,
 Fifth round), ``shield2`` and its two longer horizons after those (Sixth round), and
-``shield2-home1000`` after the orbits found in the Seventh."""
+``shield2-home1000`` and (for 4 UAVs, whose UAVs are farther from their targets)
+``shield2-home1500`` after the orbits found in the Seventh."""
 
 SCREEN_MINUTES = 6.0
 """Budget of each screening row."""

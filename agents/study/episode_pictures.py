@@ -177,7 +177,7 @@ def fly_episodes(backend: Backend, policy: FramePolicy, episodes: int,
 
 def policy_for(spec: str, info: EngineInfo) -> tuple[FramePolicy, str]:
     """``planner`` or a checkpoint path as ``acs-agent`` flies it (deterministic; a
-    checkpoint with its options: shield, decision interval), and how it flies, in words.
+    checkpoint with its options: shield, homing, decision interval), and how it flies, in words.
     Raises ``CheckpointError``."""
     if spec == "planner":
         return RadarAwarePlanner(info), "scripted, knows the layout"
@@ -185,6 +185,8 @@ def policy_for(spec: str, info: EngineInfo) -> tuple[FramePolicy, str]:
     hp = learned.learner.hparams
     how = (f"radar shield {hp.shield_version}, {hp.shield_margin_m:g} m margin"
            if hp.shield_margin_m > 0 else "no shield")
+    if hp.homing_m > 0:
+        how += f", homing {hp.homing_m:g} m"
     return with_options(learned, info, train=False), f"{ALGO_NAMES.get(hp.algo, hp.algo)}, {how}"
 
 

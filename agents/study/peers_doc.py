@@ -19,6 +19,8 @@ OURS = (
                                        "30 min, seed 2"),
     ("wargame3-maddpg-shield2-full-s0", "ours, MADDPG with the radar shield (version 2), "
                                         "30 min, seed 0"),
+    ("wargame3-maddpg-shield2-home1000-full-s0", "ours, MADDPG with the radar shield "
+                                                 "(version 2) and 1 km of homing, 30 min, seed 0"),
 )
 """Our runs the peers are set beside: (run name, row label); rows not recorded are left out."""
 STEPS_SAID = (("frames", "env steps"), ("transitions", "env steps (transitions of all worlds)"),

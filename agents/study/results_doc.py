@@ -243,12 +243,14 @@ def flown_section(records: list[RunRecord]) -> list[str]:
                 lines.append(_mean_of_seeds(f"{flown_group(sources[0])} as trained", sources))
             lines.append(_mean_of_seeds(f"`{group}`", members))
     notes = [f"- `{r.name}`: {r.run['note']}" for r in flown if r.run.get("note")]
-    return ["## Flown with another radar shield than trained with",
+    return ["## Flown with another radar shield or homing than trained with",
             "The same checkpoint, the same 1000 evaluation episodes; only the agent's radar "
-            "shield differs (agents/policies/shield.py: `shield_version=1` is the first shield, "
-            "2 also judges the heading flown each tick and lets a path reach a target near a "
-            "radar; `python -m bench.shield_probe` reproduces a comparison in process, "
-            "`acs-results --flown` these rows). Training time is the source run's.",
+            "shield or terminal homing differs (agents/policies/shield.py: `shield_version=1` "
+            "is the first shield, 2 also judges the heading flown each tick and lets a path "
+            "reach a target near a radar; agents/policies/homing.py: with `homing_m=M` a UAV "
+            "within M metres of its nearest unfound target flies straight at it, the shield "
+            "still guarding it; `python -m bench.shield_probe` reproduces a comparison in "
+            "process, `acs-results --flown` these rows). Training time is the source run's.",
             "\n".join(lines), *notes]
 
 
