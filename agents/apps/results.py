@@ -116,18 +116,19 @@ READING = """\
   be harder than ours (our greedy policy already beats its Table 1 on steps and arrivals).
 - **Issue 13 (avoiding the radars).** Of the options tried (a decision interval, planner
   demonstrations with behaviour cloning, rewards without the distance term, measured along
-  radar-free routes or with radars that repel, a longer horizon, and a radar shield), only the
-  shield moves success far. Its version 2, which judges the heading the UAV will really fly
-  each tick rather than the one commanded: trained with it for 30 minutes, MADDPG succeeds in
-  67-78 % of the evaluation episodes (3 seeds, mean 74.0 %; version 1: 62.9 %), and the
-  Table-1 policy, trained without any shield, succeeds in 83.9 % when flown behind it (8.2 %
-  without), in 540.6 steps with 2.79 arrivals, and in 84.4 % and 518.7 steps with the
-  shield's look-ahead cut from 900 m to 450 m: the main job's policy now. The issue's 80 %,
-  429 steps and 2.9 arrivals on 3 seeds are not reached: the success is, by one seed, but the
-  steps and arrivals are not, because 15-20 % of episodes still run out of steps. The machine
-  was loaded by other work during these runs: compare rows by their `updates` column, not
-  their minutes. docs/training.md (Options for avoiding the radars, Fourth to Sixth rounds)
-  says what was tried.
+  radar-free routes or with radars that repel, a longer horizon, a radar shield and terminal
+  homing), the shield and the homing move success far. Shield version 2, which judges the
+  heading the UAV will really fly each tick: trained with it for 30 minutes, MADDPG succeeds
+  in 67-78 % of the 3-UAV evaluation episodes (3 seeds, mean 74.0 %); most of the rest run out
+  of steps with a UAV circling near the last target. Terminal homing (a UAV within
+  `homing_m` of its nearest unfound target flies straight at it, the shield still guarding
+  it) ends those orbits: the same three checkpoints flown with 1 km of it succeed in 97.1-97.9 %
+  (mean 97.6 %, 319.0 steps, 2.99 arrivals), which reaches the 3-UAV goal and ships; 4-UAV
+  runs trained with 1 km of it and flown with 1.5 km succeed in 93.6-95.1 % (mean 94.2 %,
+  376.5 steps, 3.95 arrivals), which reaches the 4-UAV goal. The homing is a fixed rule, and
+  the paths stay about twice the planner's. The machine was loaded by other work during these
+  runs: compare rows by their `updates` column, not their minutes. docs/training.md (Options
+  for avoiding the radars, Fourth to Seventh rounds) says what was tried.
 """
 """Fixed commentary after the tables (its figures are quoted from docs/training.md)."""
 
