@@ -34,7 +34,7 @@ from agents.policies.homing import TerminalHoming
 from agents.policies.learned import LearnedPolicy
 from agents.policies.options import shield_for
 from agents.policies.shield import LOOKAHEAD_M
-from agents.study.metrics import EpisodeTracker, summarise
+from agents.study.in_process import fly_episodes
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 
@@ -53,18 +53,10 @@ def fly(checkpoint: str, agents: int, margin: float, episodes: int, seed: int,
     homing = TerminalHoming(policy, homing_m) if homing_m > 0 else None
     inner = homing or policy
     flying = shield_for(inner, margin, version, info, lookahead_m) if margin > 0 else inner
-    tracker = EpisodeTracker(info.n_targets)
-    frame = backend.reset(seed=seed)
-    tracker.add(frame)
     desc = f"margin {margin:g} m, shield {version}, homing {homing_m:g} m"
     with tqdm(total=episodes, desc=desc, unit="ep", file=sys.stderr) as bar:
-        while len(tracker.records) < episodes:
-            before = len(tracker.records)
-            frame = backend.step(*flying.act_frame(frame))
-            tracker.add(frame)
-            bar.update(min(len(tracker.records), episodes) - before)
-    return {**summarise(tracker.records[:episodes]),
-            "homed_share": homing.share if homing else 0.0}
+        report = fly_episodes(backend, flying, episodes, seed, bar.update)
+    return {**report, "homed_share": homing.share if homing else 0.0}
 
 
 def save_shielded(checkpoint: str, out: str, margin: float, version: int = 2,

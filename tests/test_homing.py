@@ -14,7 +14,7 @@ from agents.policies.homing import TerminalHoming, nearest_unfound
 from agents.policies.learned import LearnedPolicy
 from agents.policies.options import with_options
 from agents.policies.shield import RadarShield
-from agents.study.metrics import EpisodeTracker, summarise
+from agents.study.in_process import fly_episodes
 from bench.shield_probe import save_shielded
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
@@ -91,13 +91,7 @@ def test_homing_ends_the_orbits_of_the_shielded_shipped_policy() -> None:
     reports = []
     for inner in (policy, TerminalHoming(policy, 1000.0)):
         flying = RadarShield(policy=inner, margin_m=250.0, v_min=info.v_min)
-        tracker = EpisodeTracker(info.n_targets)
-        frame = backend.reset(seed=12345)
-        tracker.add(frame)
-        while len(tracker.records) < 32:
-            frame = backend.step(*flying.act_frame(frame))
-            tracker.add(frame)
-        reports.append(summarise(tracker.records[:32]))
+        reports.append(fly_episodes(backend, flying, 32, seed=12345))
     print("steps and arrivals, shielded then shielded + homing:",
           [(r["steps_per_episode"], r["arrivals_per_episode"]) for r in reports])
     assert reports[1]["steps_per_episode"] < reports[0]["steps_per_episode"]

@@ -7,7 +7,7 @@ import pytest
 
 from acs_bridge.local import LocalBackend
 from agents.policies.planner import RadarAwarePlanner, WorldPlan, clear_segments
-from agents.study.metrics import EpisodeTracker, summarise
+from agents.study.in_process import fly_episodes
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 
@@ -41,14 +41,7 @@ def test_an_enclosed_target_is_unreachable() -> None:
 @pytest.mark.parametrize("agents", [3, 4])
 def test_the_planner_finds_every_target_unseen_in_seeded_episodes(agents: int) -> None:
     backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=agents), n_worlds=4))
-    planner = RadarAwarePlanner(backend.info.engine)
-    tracker = EpisodeTracker(backend.info.engine.n_targets)
-    frame = backend.reset(seed=3)
-    tracker.add(frame)
-    while len(tracker.records) < 12:
-        frame = backend.step(*planner.act_frame(frame))
-        tracker.add(frame)
-    report = summarise(tracker.records)
+    report = fly_episodes(backend, RadarAwarePlanner(backend.info.engine), 12, seed=3)
     assert report["arrivals_per_episode"] == agents
     assert report["detections_per_episode"] == 0.0
     assert report["steps_per_episode"] < 300

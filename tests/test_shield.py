@@ -14,7 +14,7 @@ from agents.learn.hparams import Hyperparameters
 from agents.policies.learned import LearnedPolicy
 from agents.policies.options import shield_for
 from agents.policies.shield import Goals, RadarShield, shield_headings, turned_toward
-from agents.study.metrics import EpisodeTracker, summarise
+from agents.study.in_process import fly_episodes
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 
@@ -62,13 +62,7 @@ def test_the_shield_keeps_the_shipped_policy_out_of_more_radars() -> None:
     policy = LearnedPolicy.from_checkpoint(SHIPPED_3, backend.info.engine)
     reports = []
     for flying in (policy, RadarShield(policy, 250.0, backend.info.engine.v_min)):
-        tracker = EpisodeTracker(backend.info.engine.n_targets)
-        frame = backend.reset(seed=12345)
-        tracker.add(frame)
-        while len(tracker.records) < 32:
-            frame = backend.step(*flying.act_frame(frame))
-            tracker.add(frame)
-        reports.append(summarise(tracker.records[:32]))
+        reports.append(fly_episodes(backend, flying, 32, seed=12345))
     plain, shielded = reports
     assert shielded["detections_per_episode"] < 0.5 * plain["detections_per_episode"]
     assert shielded["success_rate"] > plain["success_rate"]
@@ -170,12 +164,6 @@ def test_version_2_keeps_the_shipped_policy_out_of_more_radars_than_version_1() 
     detected = []
     for version in (1, 2):
         flying = shield_for(policy, 250.0, version, info)
-        tracker = EpisodeTracker(info.n_targets)
-        frame = backend.reset(seed=12345)
-        tracker.add(frame)
-        while len(tracker.records) < 48:
-            frame = backend.step(*flying.act_frame(frame))
-            tracker.add(frame)
-        detected.append(summarise(tracker.records[:48])["detections_per_episode"])
+        detected.append(fly_episodes(backend, flying, 48, seed=12345)["detections_per_episode"])
     print("UAVs detected per episode, versions 1 and 2:", detected)
     assert detected[1] < detected[0]
