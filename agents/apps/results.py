@@ -127,7 +127,8 @@ READING = """\
   (mean 97.7 %, 306.0 steps, 3.00 arrivals), which reaches the 3-UAV goal and ships; 4-UAV
   runs trained with 1 km of it succeed in 77.7-83.3 % (mean 80.4 %, 518.3 steps, 3.72
   arrivals: short of 3.8), and flown with 1.5 km in 93.6-95.1 % (mean 94.2 %, 376.5 steps,
-  3.95 arrivals), which reaches the 4-UAV goal. The homing is a fixed rule, and
+  3.95 arrivals); trained with 1.5 km, in 95.9-97.2 % (mean 96.7 %, 338.7 steps, 3.98
+  arrivals), which reaches the 4-UAV goal and ships. The homing is a fixed rule, and
   the paths stay about twice the planner's. The machine was loaded by other work during these
   runs: compare rows by their `updates` column, not their minutes. docs/training.md (Options
   for avoiding the radars, Fourth to Seventh rounds) says what was tried.
