@@ -8,6 +8,7 @@ import pytest
 
 from acs_bridge.local import LocalBackend
 from agents.policies.shield import RadarShield
+from agents.study import episode_drawing as drawing
 from agents.study import episode_pictures as ep
 from agents.study.results_doc import episodes_parts
 from launch.atomic import write_bytes_atomic
@@ -40,17 +41,17 @@ def test_an_episode_records_tracks_layout_and_events(flown) -> None:
     assert track.targets.shape == (info.n_targets, 3) and track.found.dtype == bool
     assert track.outcome is None   # cut by the step cap: the planner needs 87 steps here
     assert all(0 < s.step <= STEPS for s in track.detections + track.arrivals)
-    head, tail = ep.outcome_text(track)
+    head, tail = drawing.outcome_text(track)
     assert head == f"cut at {STEPS} steps" and "targets found" in tail
 
 
 def test_the_picture_is_a_png(flown, tmp_path: Path) -> None:
     tracks, _ = flown
-    png = ep.plot_episodes([("planner", tracks), ("planner again", tracks)])
+    png = drawing.plot_episodes([("planner", tracks), ("planner again", tracks)])
     assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 20_000
     out = write_bytes_atomic(tmp_path / "figures" / "episodes.png", png)
     assert out.read_bytes() == png and not list(out.parent.glob(".*.tmp"))
-    assert ep.view_half_km(tracks, 10_000.0) >= 5.2
+    assert drawing.view_half_km(tracks, 10_000.0) >= 5.2
 
 
 def test_checkpoints_fly_with_their_options(flown) -> None:
