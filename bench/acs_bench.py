@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
-from bench import environment, measure, scaling_bench, trainer_bench, verdict
+from bench import environment, measure, scaling_bench, scaling_report, trainer_bench, verdict
 from bench.phases import tick_phases
 from bench.placement import PLACEMENTS
 from bench.timing import Timed
@@ -216,7 +216,7 @@ def _scaling(run: Run, args: argparse.Namespace) -> None:
     run.scaling = scaling_bench.run_grid(scaling_bench.Grid(budget_s=args.seconds),
                                          ["acs-bench", *args.argv])
     if args.scaling_plot is not None:
-        scaling_bench.write_plot(run.scaling, args.scaling_plot)
+        scaling_report.write_plot(run.scaling, args.scaling_plot)
 
 
 def _trainer(run: Run, algo: str, secs: float) -> None:
@@ -308,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
         write_json_atomic(args.json, doc)  # first, so that a closed stdout cannot lose the figures
     print_table(doc)
     if "scaling" in doc:
-        print("\n" + scaling_bench.format_report(doc["scaling"]))
+        print("\n" + scaling_report.format_report(doc["scaling"], scaling_bench.PHASES))
     for line in verdict.complaints(run.missing, args.allow_missing):
         print(line, file=sys.stderr)
     return doc["exit_status"]

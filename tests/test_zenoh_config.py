@@ -199,7 +199,7 @@ def test_launchers_pass_the_options_to_every_child(tmp_path: Path) -> None:
 def test_acs_up_adds_the_options_to_commands_and_health_checks(tmp_path: Path) -> None:
     check = "import sys; sys.exit(0 if sys.argv[-1] == 'queries_default_timeout:5' else 3)"
     (tmp_path / "compose.yaml").write_text(json.dumps({"services": {
-        "first": {"command": ["python", "-c", "import time; time.sleep(60)"],
+        "first": {"command": ["python", "-c", "import signal; signal.pause()"],
                   "healthcheck": {"test": ["CMD", "python", "-c", check],
                                   "interval": "1s", "retries": 1}},
         "probe": {"command": ["python", "-c", check],
