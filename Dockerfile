@@ -52,6 +52,8 @@ COPY sim_server sim_server
 COPY agents agents
 COPY launch launch
 COPY bench bench
+COPY apps apps
+COPY study study
 COPY policies policies
 # No dependency is resolved here; `pip check` fails the build if the runtime section of
 # constraints.txt lacks one that pyproject.toml asks for (all it may report is opendis's
@@ -65,6 +67,6 @@ RUN set -eu; \
         -e '^No broken requirements found' > /tmp/pip-check.txt || true; \
     if [ -s /tmp/pip-check.txt ]; then cat /tmp/pip-check.txt; exit 1; fi; \
     python -m rerun analytics disable >/dev/null 2>&1 || true; \
-    python -c "import acs_bridge.host, sim_server.cli, agents.apps.agent, agents.viz.cli, opendis"; \
+    python -c "import acs_bridge.host, apps.server, apps.agent, apps.viz, opendis"; \
     python -c "from sim_server.kernels.step import warm_up; print(warm_up().line())"
 CMD ["acs-server", "--help"]

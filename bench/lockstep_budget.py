@@ -4,7 +4,7 @@
     python -m bench.lockstep_budget --cpus same      # server and client on one CPU
     python -m bench.lockstep_budget --cpus split --ticks 5000 --json budget.json
 
-A ``python -m sim_server`` child (through :mod:`bench.traced_server`) serves the 4-UAV
+A ``python -m apps.server`` child (through :mod:`bench.traced_server`) serves the 4-UAV
 wargame, one world; this process steps it with :class:`acs_bridge.client.Client` and a fixed
 command. Both processes record ``time.monotonic()`` at the phase boundaries of
 :data:`bench.tracing.PHASES` (command encoded, received by the server's Zenoh callback, taken
@@ -48,8 +48,8 @@ from bench.measure import (
 from bench.placement import PLACEMENTS, placed
 from bench.tracing import CLIENT_MARKS, PHASES, Tracer, load_marks, ticks
 from launch.atomic import write_bytes_atomic
+from launch.cli import positive_int
 from launch.procs import check_alive, module, running
-from sim_server.cli import positive_int
 
 WARMUP_TICKS = 300
 """Ticks stepped before the timed ones (imports, caches, Zenoh's first routes)."""

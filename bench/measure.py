@@ -119,10 +119,10 @@ def _pingpong(proc: subprocess.Popen, endpoint: str, size: int, seconds: float, 
 
 def served(worlds: int, seconds: float, link: Link = PLAIN, sim: str = "bench",
            agent: str = "bench", placement: str = "any") -> Timed:
-    """Lockstep ticks of a ``python -m sim_server`` child driven by one client (fixed
+    """Lockstep ticks of a ``python -m apps.server`` child driven by one client (fixed
     command), placed on the CPUs as :mod:`bench.placement` says."""
     endpoint = free_loopback_endpoint(link.protocol)
-    args = module("sim_server", "--listen", endpoint, "--sim", sim, "--scenario", SCENARIO,
+    args = module("apps.server", "--listen", endpoint, "--sim", sim, "--scenario", SCENARIO,
                   "--agents", str(AGENTS), "--worlds", str(worlds), "--seed", str(SEED),
                   "--log-level", "WARNING", *link.server.argv())
     with placed(placement) as where:

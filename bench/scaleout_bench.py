@@ -49,10 +49,10 @@ def measure(n_servers: int, worlds: int, agents: int, seconds: float) -> dict[st
     router = free_loopback_endpoint()
     sims = [f"s{i}" for i in range(n_servers)]
     with contextlib.ExitStack() as stack:
-        procs = [stack.enter_context(quiet(module("acs_bridge.router", "--listen", router)))]
+        procs = [stack.enter_context(quiet(module("apps.router", "--listen", router)))]
         for sim in sims:
             procs.append(stack.enter_context(quiet(module(
-                "sim_server", "--listen", free_loopback_endpoint(), "--connect", router,
+            "apps.server", "--listen", free_loopback_endpoint(), "--connect", router,
                 "--sim", sim, "--worlds", str(worlds), "--agents", str(agents),
                 "--log-level", "WARNING"))))
         clients = [stack.enter_context(Client(sim=sims[0], connect=router, agent="bench",
@@ -61,7 +61,7 @@ def measure(n_servers: int, worlds: int, agents: int, seconds: float) -> dict[st
                                                session=clients[0].session)) for s in sims[1:]]
         for sim in sims:
             procs.append(stack.enter_context(quiet(module(
-                "agents.apps.agent", "--sim", sim, "--connect", router, "--agent", "a" + sim,
+                "apps.agent", "--sim", sim, "--connect", router, "--agent", "a" + sim,
                 "--log-level", "WARNING"))))
         for c in clients:   # warm-up: every agent is flying
             if c.next_frame(timeout_s=60) is None:

@@ -49,7 +49,7 @@ from bench.kernel_bench import SEED, WORLDS, engine_and_command
 from bench.scaling_report import format_report, write_plot
 from bench.timing import timings_us
 from launch.atomic import write_json_atomic
-from sim_server.cli import non_negative_int, positive_float, positive_int
+from launch.cli import non_negative_int, positive_float, positive_int
 from sim_server.config import ScenarioError
 from sim_server.engine import AcsEngine
 from sim_server.kernels.step import warm_up

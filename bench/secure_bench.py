@@ -3,7 +3,7 @@
     python -m bench.secure_bench                      # 3 rounds of 3 s per variant
     python -m bench.secure_bench --seconds 5 --rounds 5 --worlds 16 --json secure.json
 
-One server (``python -m sim_server``, the 4-UAV wargame, lockstep) and one client stepping it
+One server (``python -m apps.server``, the 4-UAV wargame, lockstep) and one client stepping it
 with a fixed command, as ``acs-bench``'s lockstep figure (:func:`bench.measure.served`), over
 three links, taken in turns so that a change of load hits them alike:
 
@@ -21,11 +21,11 @@ its rate over ``plain``'s in the same round (robust to load that drifts between 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import datetime
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -33,9 +33,9 @@ from typing import Any
 
 from acs_bridge.zenoh_config import ZenohOptions
 from bench import measure
-from bench.acs_bench import positive_float, world_count
 from launch.atomic import write_json_atomic
-from launch.secure import cli
+from launch.cli import int_within, positive_float
+from launch.procs import module
 from launch.secure.configs import CONFIG_FILE
 
 SIM = "bench"
@@ -64,9 +64,10 @@ def measure_rounds(worlds: int, seconds: float, rounds: int) -> dict[str, list[A
     """Every variant ``rounds`` times, in turns; the timings of each."""
     with tempfile.TemporaryDirectory(prefix="acs-secure-bench-") as tmp:
         folder = Path(tmp) / "secure"
-        with contextlib.redirect_stdout(sys.stderr):   # its listing is not the result
-            if cli.main(["init", str(folder), "--no-compose", "--sim", SIM, "--agent", AGENT]):
-                raise RuntimeError("acs-secure init failed")
+        made = subprocess.run(module("apps.secure", "init", str(folder), "--no-compose",
+                                     "--sim", SIM, "--agent", AGENT), stdout=sys.stderr)
+        if made.returncode:
+            raise RuntimeError(f"acs-secure init failed (exit {made.returncode})")
         variants = links(folder)
         timings: dict[str, list[Any]] = {name: [] for name in variants}
         for round_no in range(rounds):
@@ -116,8 +117,8 @@ def main(argv: list[str] | None = None) -> int:
                                 description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=positive_float, default=3.0,
                    help="timed seconds per variant and round")
-    p.add_argument("--rounds", type=world_count, default=3, help="rounds of the three")
-    p.add_argument("--worlds", type=world_count, default=1, help="K worlds of the server")
+    p.add_argument("--rounds", type=int_within(1, 65536), default=3, help="rounds of the three")
+    p.add_argument("--worlds", type=int_within(1, 65536), default=1, help="K worlds of the server")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = p.parse_args(argv)
     try:

@@ -72,19 +72,19 @@ def slope_mb_per_min(times_s: list[float], values: list[float]) -> float:
 def commands(args: argparse.Namespace, endpoint: str, folder: Path) -> dict[str, list[str]]:
     """The command line of every process of the run, by name (the consumer last but viz)."""
     common = ["--sim", SIM, "--connect", endpoint, "--log-level", "WARNING"]
-    out = {"server": module("sim_server", "--listen", endpoint, "--sim", SIM, "--worlds",
+    out = {"server": module("apps.server", "--listen", endpoint, "--sim", SIM, "--worlds",
                             str(args.worlds), "--agents", "3", "--log-level", "WARNING")}
     if args.trainer:
-        out["agent"] = module("agents.apps.agent", *common, "--train", "--idle-timeout", "600")
-        out["trainer"] = module("agents.apps.trainer", *common, "--out", str(folder / "train"),
+        out["agent"] = module("apps.agent", *common, "--train", "--idle-timeout", "600")
+        out["trainer"] = module("apps.trainer", *common, "--out", str(folder / "train"),
                                 "--set", "batch_size=64", "--set", "warmup_steps=1000",
                                 "--set", f"buffer_size={args.buffer_size}",
                                 "--checkpoint-every", "120", "--idle-timeout", "600")
     else:
-        out["agent"] = module("agents.apps.agent", *common, "--idle-timeout", "600")
-        out["evaluator"] = module("agents.apps.evaluator", *common, "--idle-timeout", "600",
+        out["agent"] = module("apps.agent", *common, "--idle-timeout", "600")
+        out["evaluator"] = module("apps.evaluator", *common, "--idle-timeout", "600",
                                   "--json", str(folder / "eval.json"))
-    out["viz"] = module("agents.viz.cli", *common, "--save", str(folder / "soak.rrd"))
+    out["viz"] = module("apps.viz", *common, "--save", str(folder / "soak.rrd"))
     return out
 
 

@@ -131,12 +131,12 @@ def observer_command(kind: str, endpoint: str, out: Path,
         extra = ["--frame-key"] if kind == "frame-key" else []
         return module("bench.observer_proc", *common, "--out", str(out), *extra), "ready"
     if kind == "evaluator":
-        return module("agents.apps.evaluator", *common, "--json", str(out),
+        return module("apps.evaluator", *common, "--json", str(out),
                       "--idle-timeout", "600"), "evaluator: listening"
     if kind == "viz":
-        return module("agents.viz.cli", *common, "--save", str(out), "--nice", "0"), \
+        return module("apps.viz", *common, "--save", str(out), "--nice", "0"), \
             "acs-viz: following"
-    return module("agents.apps.trainer", *common, "--out", str(out), "--progress-every",
+    return module("apps.trainer", *common, "--out", str(out), "--progress-every",
                   "1", *TRAINER_SETS), "trainer"
 
 
@@ -167,7 +167,7 @@ def run_kind(kind: str, warm_s: float, stop_s: float, folder: Path,
     flags for the server and the observer)."""
     endpoint = free_loopback_endpoint()
     out = folder / {"viz": f"{kind}.rrd", "trainer": kind}.get(kind, f"{kind}.json")
-    server = Child(module("sim_server", "--listen", endpoint, "--sim", SIM, "--scenario",
+    server = Child(module("apps.server", "--listen", endpoint, "--sim", SIM, "--scenario",
                           "wargame", "--agents", "3", "--log-level", "WARNING",
                           "--command-timeout", str(HOLD_S), *server_args))
     argv, ready = observer_command(kind, endpoint, out, observer_args)
@@ -175,7 +175,7 @@ def run_kind(kind: str, warm_s: float, stop_s: float, folder: Path,
     agent = None
     try:
         observer.wait_line(ready, timeout_s=60)
-        agent = Child(module("agents.apps.agent", "--sim", SIM, "--connect", endpoint,
+        agent = Child(module("apps.agent", "--sim", SIM, "--connect", endpoint,
                              "--log-level", "WARNING"))
         with open_client(endpoint) as session:
             wait_flying(session)

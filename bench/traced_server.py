@@ -1,4 +1,4 @@
-"""``python -m sim_server`` with the phase marks of :mod:`bench.tracing` (for
+"""``python -m apps.server`` with the phase marks of :mod:`bench.tracing` (for
 :mod:`bench.lockstep_budget`): ``python -m bench.traced_server MARKS.npz SERVER-ARGS...``.
 
 The marks are written to ``MARKS.npz`` when the server stops (SIGTERM ends it cleanly).
@@ -6,6 +6,7 @@ The marks are written to ``MARKS.npz`` when the server stops (SIGTERM ends it cl
 
 from __future__ import annotations
 
+import runpy
 import sys
 
 from bench.tracing import SERVER_MARKS, Tracer
@@ -20,12 +21,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     tracer = Tracer()
     tracer.install(SERVER_MARKS)
-    from sim_server.cli import main as serve  # imported after the wrapping on purpose
-
-    try:
-        return serve(args[1:])
+    sys.argv = ["acs-server", *args[1:]]
+    try:   # run as a command (by name, after the wrapping), as acs-server runs it
+        runpy.run_module("apps.server", run_name="__main__", alter_sys=True)
+    except SystemExit as done:
+        return done.code if isinstance(done.code, int) else 1
     finally:
         tracer.save(args[0])
+    return 0
 
 
 if __name__ == "__main__":

@@ -45,7 +45,7 @@ SERVER_MARKS = (
     Mark("acs_bridge.messages", "Frame.to_bytes", "frame_built", "frame_encoded"),
     Mark("acs_bridge.history", "HistoryRing.add", None, "frame_kept"),
 )
-"""Where the server's marks are taken (the host loop of ``python -m sim_server``)."""
+"""Where the server's marks are taken (the host loop of ``python -m apps.server``)."""
 
 CLIENT_MARKS = (
     Mark("acs_bridge.messages", "Command.to_bytes", "send", "cmd_encoded"),

@@ -1,6 +1,6 @@
 """Trainer throughput: updates per second of each learner, and the share of its time in them.
 
-Per tick, a trainer (:mod:`agents.apps.trainer`) decodes a frame, ingests it (the experience
+Per tick, a trainer (:mod:`apps.trainer`) decodes a frame, ingests it (the experience
 builder, whose actors observe the stream to rebuild their states, and the episode
 statistics), then, online as ``acs-train`` runs it (``update_every`` = ``updates_per_step``
 = 1), samples a batch, updates, and every ``publish_every`` updates encodes the actors as a
@@ -25,11 +25,11 @@ import numpy as np
 import torch
 
 from acs_bridge.messages import Command, frame_from_bytes, weights_to_bytes
-from agents.apps.train_stats import TrainStats
+from agents.evaluation.train_stats import TrainStats
 from agents.learn.experience import ExperienceBuilder
 from agents.learn.hparams import Hyperparameters
 from agents.learn.registry import make_learner
-from agents.policies.learned import weights_config
+from agents.pilots.learned import weights_config
 from bench.measure import SEED, fixed_command, wargame_stepper
 
 ALGOS = ("maddpg", "mardpg")

@@ -3,7 +3,7 @@
     python -m bench.viz_bench                       # about a minute on 2 cores
     python -m bench.viz_bench --quick --json /tmp/viz.json
 
-One ``python -m sim_server`` child serves the 4-UAV wargame (one world); this process drives
+One ``python -m apps.server`` child serves the 4-UAV wargame (one world); this process drives
 it in lockstep with a fixed command. Each round has three phases of ``--seconds``: no
 visualiser (nobody subscribes to ``monitor``, so the server does not even publish it); a bare
 ``monitor`` subscriber in a child process that reads nothing (the cost of the server
@@ -80,7 +80,7 @@ class VizChild:
     """An ``acs-viz`` child recording to ``save``; its stderr is read by a thread."""
 
     def __init__(self, endpoint: str, save: Path, extra: tuple[str, ...] = ()) -> None:
-        self.child = Child(module("agents.viz.cli", "--sim", SIM, "--connect", endpoint,
+        self.child = Child(module("apps.viz", "--sim", SIM, "--connect", endpoint,
                                   "--save", str(save), "--timeout", str(READY_TIMEOUT_S),
                                   *extra), stream="stderr")
         self.popen = self.child.popen
@@ -163,7 +163,7 @@ def logging_rate(info: RemoteInfo, payloads: list[bytes], batch: int, folder: Pa
 def measure(args: argparse.Namespace, folder: Path) -> dict[str, Any]:
     """Every figure of one run."""
     endpoint = free_loopback_endpoint()
-    server = module("sim_server", "--listen", endpoint, "--sim", SIM, "--scenario", SCENARIO,
+    server = module("apps.server", "--listen", endpoint, "--sim", SIM, "--scenario", SCENARIO,
                     "--agents", str(AGENTS), "--seed", str(SEED), "--log-level", "WARNING")
     with running(server, stdout=subprocess.DEVNULL), Client(
             sim=SIM, connect=endpoint, agent="bench", timeout_s=READY_TIMEOUT_S) as client:

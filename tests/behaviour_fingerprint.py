@@ -35,13 +35,13 @@ import torch
 from support import arrays
 
 from acs_bridge.local import LocalBackend
+from agents.evaluation.metrics import EpisodeTracker, summarise
 from agents.learn.checkpoint import save_checkpoint
 from agents.learn.experience import ExperienceBuilder
 from agents.learn.hparams import Hyperparameters
 from agents.learn.registry import make_learner
-from agents.policies.learned import LearnedPolicy
-from agents.policies.scripted import GreedyPolicy
-from agents.study.metrics import EpisodeTracker, summarise
+from agents.pilots.learned import LearnedPolicy
+from agents.pilots.scripted import GreedyPolicy
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 from sim_server.engines import make_engine

@@ -34,7 +34,7 @@ def endpoint() -> str:
 
 @pytest.fixture
 def start_server() -> Iterator[Callable[..., subprocess.Popen]]:
-    """Start ``python -m sim_server`` with extra flags; waits until ``info`` answers.
+    """Start ``python -m apps.server`` with extra flags; waits until ``info`` answers.
 
     Usage: ``proc = start_server(endpoint, "--scenario", "wargame", sim="t1")``.
     Every server started is terminated (SIGTERM, then killed) at teardown.
@@ -43,7 +43,7 @@ def start_server() -> Iterator[Callable[..., subprocess.Popen]]:
 
     def start_one(endpoint: str, *args: str, sim: str = "test",
                   timeout_s: float = 30.0) -> subprocess.Popen:
-        proc = start(module("sim_server", "--listen", endpoint, "--sim", sim,
+        proc = start(module("apps.server", "--listen", endpoint, "--sim", sim,
                             "--log-level", "WARNING", *args))
         procs.append(proc)
         with Client(sim=sim, connect=endpoint, agent="probe", timeout_s=timeout_s):

@@ -27,7 +27,7 @@ TINY_TRAINING = ["--set", "batch_size=64", "--set", "warmup_steps=100", "--set",
 
 def train_command(*args: str) -> list[str]:
     """Command line of a tiny ``acs-train`` run with extra ``args``."""
-    return [sys.executable, "-m", "agents.apps.train", *TINY_TRAINING, *args]
+    return [sys.executable, "-m", "apps.train", *TINY_TRAINING, *args]
 
 
 def commands(n_worlds: int, n_uavs: int, steps: int, v_min: float = 12.0,
@@ -86,5 +86,5 @@ def Proc(*args: str) -> Child:  # noqa: N802 - reads as the class it returns
 
 def viz_args(sim: str, endpoint: str, save: Path, *extra: str) -> list[str]:
     """Command line of ``acs-viz`` (as a module, so no console script on PATH is needed)."""
-    return ["-m", "agents.viz.cli", "--sim", sim, "--connect", endpoint, "--save", str(save),
+    return ["-m", "apps.viz", "--sim", sim, "--connect", endpoint, "--save", str(save),
             "--nice", "0", *extra]

@@ -5,12 +5,12 @@ from pathlib import Path
 
 from test_results import record
 
-from agents.apps import eval as eval_app
-from agents.apps import train as train_app
 from agents.learn.overrides import parse_sets
-from agents.study.ablation import FULL, VARIANTS, ablation_runs
-from agents.study.reproduce import default_runs
-from agents.study.results_doc import load_records, render
+from apps import eval as eval_app
+from apps import train as train_app
+from study.ablation import FULL, VARIANTS, ablation_runs
+from study.reproduce import default_runs
+from study.results_doc import load_records, render
 
 
 def test_variant_runs_have_their_own_names_and_commands() -> None:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.acs_bench import METRICS
+from apps.bench import METRICS
 from bench.trainer_bench import ALGOS
 
 pytestmark = pytest.mark.e2e  # every test here starts real processes
@@ -26,7 +26,7 @@ RUN_TIMEOUT_S = 240
 def bench_command() -> list[str]:
     """The installed console script, or the module when the script is not on disk."""
     script = Path(sys.executable).with_name("acs-bench")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "bench.acs_bench"]
+    return [str(script)] if script.exists() else [sys.executable, "-m", "apps.bench"]
 
 
 def run_bench(*args: str) -> subprocess.CompletedProcess:

@@ -15,7 +15,8 @@ from typing import Any
 
 import pytest
 
-from bench import acs_bench, environment, measure, trainer_bench, verdict
+from apps import bench as acs_bench
+from bench import environment, measure, trainer_bench, verdict
 from bench.timing import Timed
 
 FAKE = Timed(100, 0.1, (50.0,) * 100)

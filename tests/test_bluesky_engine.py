@@ -246,7 +246,7 @@ def test_acs_server_exits_non_zero_with_a_clear_error_when_bluesky_dies(
         endpoint: str, tmp_path: Path) -> None:
     from launch.procs import module, start, stop
 
-    server = start(module("sim_server", "--listen", endpoint, "--sim", "bsfault", "--engine",
+    server = start(module("apps.server", "--listen", endpoint, "--sim", "bsfault", "--engine",
                           "bluesky", "--scenario", "wargame", "--agents", "2", "--log-level",
                           "WARNING"), stderr=subprocess.PIPE, text=True)
     try:

@@ -333,7 +333,7 @@ def test_warm_up_reports_compile_time() -> None:
 
 def test_server_logs_the_kernel_and_refuses_it_elsewhere(caplog: pytest.LogCaptureFixture,
                                                          capsys: pytest.CaptureFixture) -> None:
-    from sim_server import cli
+    from apps import server as cli
 
     with caplog.at_level("INFO", logger="acs.server"):
         cli.log_kernel(AcsEngine(load_scenario("wargame"), kernel="numba"))

@@ -35,7 +35,7 @@ def test_every_project_requirement_is_pinned_compatibly() -> None:
 
 
 def test_pinned_mpe2_has_the_benchmark_anchor() -> None:
-    """bench/acs_bench.py flies mpe2's simple_spread_v4 (1.2.0 dropped v3)."""
+    """apps/bench.py flies mpe2's simple_spread_v4 (1.2.0 dropped v3)."""
     assert "mpe2" in _tool().read_pins()
     files = {str(f) for f in metadata.files("mpe2") or []}
     assert "mpe2/simple_spread_v4.py" in files, f"mpe2 {metadata.version('mpe2')}"

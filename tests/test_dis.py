@@ -120,7 +120,7 @@ def receiver():
 
 
 def dis_args(sim: str, endpoint: str, port: int, *extra: str) -> list[str]:
-    return ["-m", "agents.apps.dis", "--sim", sim, "--connect", endpoint, "--port", str(port),
+    return ["-m", "apps.dis", "--sim", sim, "--connect", endpoint, "--port", str(port),
             "--nice", "0", *extra]
 
 
@@ -227,7 +227,7 @@ def test_sigint_stops_it_cleanly_and_bad_worlds_are_refused(
 
 
 def test_an_unresolvable_address_is_a_clear_error() -> None:
-    proc = Proc("-m", "agents.apps.dis", "--address", "256.0.0.1", "--connect",
+    proc = Proc("-m", "apps.dis", "--address", "256.0.0.1", "--connect",
                 "tcp/127.0.0.1:1", "--nice", "0")
     assert proc.popen.wait(timeout=DEADLINE_S) == 1
     assert "cannot resolve the DIS address '256.0.0.1'" in proc.wait_line("error")

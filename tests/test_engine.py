@@ -5,7 +5,7 @@ import pytest
 
 from acs_bridge.engine import STATUS_ARRIVED, STATUS_DETECTED, STATUS_WAS_DETECTED
 from acs_bridge.stepper import Stepper
-from agents.policies.obs_view import ObservationView
+from agents.pilots.obs_view import ObservationView
 from sim_server.config import load_scenario, parse_scenario
 from sim_server.engine import AcsEngine
 

@@ -39,7 +39,7 @@ def test_the_old_name_still_works_with_a_warning() -> None:
 
 def test_the_server_warns_on_the_old_name() -> None:
     # a bad scenario makes the server exit before it opens Zenoh: the name was accepted
-    result = subprocess.run([sys.executable, "-m", "sim_server", "--engine", "acs",
+    result = subprocess.run([sys.executable, "-m", "apps.server", "--engine", "acs",
                              "--scenario", "nope"], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "acs-server: warning: --engine acs: engine name 'acs' is deprecated" in result.stderr

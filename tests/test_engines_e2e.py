@@ -58,7 +58,7 @@ def test_acs_train_and_acs_eval_run_on_it_unchanged(case: Case, tmp_path: Path) 
     ckpt = load_checkpoint(out / "policy.pt")
     assert ckpt.meta["engine"] == case.engine and ckpt.learner.updates >= 20
     report = tmp_path / "eval.json"
-    done = subprocess.run([sys.executable, "-m", "agents.apps.eval", str(out / "policy.pt"),
+    done = subprocess.run([sys.executable, "-m", "apps.eval", str(out / "policy.pt"),
                            "--episodes", "4", "--worlds", "2", "--json", str(report)],
                           capture_output=True, text=True, timeout=90)
     assert done.returncode == 0, done.stderr + done.stdout
@@ -81,7 +81,7 @@ def test_a_server_an_agent_and_acs_viz_run_on_it_unchanged(
         assert observer.info.engine == info
     procs.append(viz := Proc(*viz_args(sim, endpoint, save, "--episodes", "1")))
     viz.wait_line("acs-viz: following")
-    procs.append(agent := Proc("-m", "agents.apps.agent", str(checkpoint), "--sim", sim,
+    procs.append(agent := Proc("-m", "apps.agent", str(checkpoint), "--sim", sim,
                                "--connect", endpoint, "--max-ticks", str(case.steps + 5),
                                "--log-level", "WARNING"))
     assert agent.popen.wait(timeout=DEADLINE_S) == 0, agent.seen
@@ -91,6 +91,6 @@ def test_a_server_an_agent_and_acs_viz_run_on_it_unchanged(
         assert f"/{name}" in recording.entities, name
     ticks = recording.entities[f"/{paths.uav(0)}"].at("Points3D:positions")
     assert max(ticks) >= case.steps, "the visualiser stopped before the episode ended"
-    verify = subprocess.run([sys.executable, "-m", "agents.viz.replay", str(save), "--verify"],
+    verify = subprocess.run([sys.executable, "-m", "apps.replay", str(save), "--verify"],
                             capture_output=True, text=True, timeout=DEADLINE_S)
     assert verify.returncode == 0, verify.stderr

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from acs_bridge.local import LocalBackend
-from agents.policies.scripted import GreedyPolicy
-from agents.study.episode_log import KEPT_INTERRUPTED, EpisodeLog
-from agents.study.episode_stats import EpisodeStats, Moments
-from agents.study.metrics import EpisodeRecord, EpisodeTracker, InterruptedEpisode, summarise
+from agents.evaluation.episode_log import KEPT_INTERRUPTED, EpisodeLog
+from agents.evaluation.episode_stats import EpisodeStats, Moments
+from agents.evaluation.metrics import EpisodeRecord, EpisodeTracker, InterruptedEpisode, summarise
+from agents.pilots.scripted import GreedyPolicy
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 

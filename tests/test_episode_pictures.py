@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from acs_bridge.local import LocalBackend
-from agents.policies.shield import RadarShield
-from agents.study import episode_drawing as drawing
-from agents.study import episode_pictures as ep
-from agents.study.results_doc import episodes_parts
+from agents.pilots.shield import RadarShield
 from launch.atomic import write_bytes_atomic
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
+from study import episode_drawing as drawing
+from study import episode_pictures as ep
+from study.results_doc import episodes_parts
 
 STEPS = 40
 

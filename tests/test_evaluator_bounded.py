@@ -18,14 +18,14 @@ def test_the_report_lists_the_first_records_and_the_stream_has_every_one(
         tmp_path / "episodes.jsonl"
     scenario = tmp_path / "short.toml"
     scenario.write_text('name = "short"\n[uav]\ncount = 3\n[episode]\nmax_steps = 15\n')
-    procs.append(server := Proc("-m", "sim_server", "--listen", endpoint, "--sim", "cap",
+    procs.append(server := Proc("-m", "apps.server", "--listen", endpoint, "--sim", "cap",
                                 "--scenario", str(scenario), "--worlds", "2",
                                 "--log-level", "INFO"))
     server.wait_line("serving")
-    procs.append(evaluator := Proc("-m", "agents.apps.evaluator", "--sim", "cap", "--connect",
+    procs.append(evaluator := Proc("-m", "apps.evaluator", "--sim", "cap", "--connect",
                                    endpoint, "--episodes", "6", "--keep-episodes", "2",
                                    "--episodes-jsonl", str(stream), "--json", str(report)))
-    procs.append(Proc("-m", "agents.apps.agent", "--sim", "cap", "--connect", endpoint,
+    procs.append(Proc("-m", "apps.agent", "--sim", "cap", "--connect", endpoint,
                       "--log-level", "WARNING"))
     assert evaluator.popen.wait(timeout=DEADLINE_S) == 0, evaluator.seen
     data = json.loads(report.read_text())

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.apps import evaluator
+from apps import evaluator
 
 
 @pytest.mark.parametrize("flag", ["--json", "--episodes-jsonl"])

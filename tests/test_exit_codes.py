@@ -37,7 +37,7 @@ from acs_bridge.schema import ProtocolError
 def refuse(self, command, tick, stale_ticks=0):
     raise ProtocolError("bad_value", "refused by the fault injector")
 stepper.CommandBook.validate = refuse
-from sim_server.cli import main
+from apps.server import main
 sys.exit(main(sys.argv[1:]))
 """
 """``acs-server`` whose command book refuses every command (a real server, one fault)."""
@@ -60,7 +60,7 @@ def _run(argv: list[str], timeout_s: float = 60) -> tuple[subprocess.CompletedPr
 
 def _server(endpoint: str, *args: str, argv: list[str] | None = None) -> subprocess.Popen:
     """A server (``argv``: another entry point taking acs-server's flags), once it answers."""
-    proc = start([*(argv or module("sim_server")), "--listen", endpoint, "--sim", SIM, *args],
+    proc = start([*(argv or module("apps.server")), "--listen", endpoint, "--sim", SIM, *args],
                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     with Client(sim=SIM, connect=endpoint, agent="probe", timeout_s=30, commands=False):
         pass
@@ -85,8 +85,8 @@ def test_acs_train_names_the_trainer_and_fails_when_it_is_killed(tiny: Path,
                                "--checkpoint-every", "600", "--out", str(tmp_path / "run")),
                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        kids = wait_descendants(proc.pid, ["agents.apps.trainer", "agents.apps.agent"], 60)
-        trainer = next(pid for pid, cmd in kids.items() if "agents.apps.trainer" in cmd)
+        kids = wait_descendants(proc.pid, ["apps.trainer", "apps.agent"], 60)
+        trainer = next(pid for pid, cmd in kids.items() if "apps.trainer" in cmd)
         os.kill(trainer, signal.SIGKILL)
         output, _ = proc.communicate(timeout=60)
     finally:
@@ -98,7 +98,7 @@ def test_acs_train_names_the_trainer_and_fails_when_it_is_killed(tiny: Path,
 def test_acs_eval_refuses_a_checkpoint_with_flipped_bytes_in_seconds(tmp_path: Path) -> None:
     path = copy_checkpoint(SHIPPED, tmp_path / "run" / "policy.pt")
     flip_weight_bytes(path)
-    done, took = _run(module("agents.apps.eval", str(path), "--episodes", "2"))
+    done, took = _run(module("apps.eval", str(path), "--episodes", "2"))
     assert done.returncode == 2, done.stdout + done.stderr
     assert "corrupt or was modified: its SHA-256" in done.stderr
     assert not (tmp_path / "run" / "eval.json").exists()
@@ -109,7 +109,7 @@ def test_acs_eval_refuses_a_checkpoint_with_flipped_bytes_in_seconds(tmp_path: P
 def test_acs_eval_stops_everything_when_the_agent_fails_on_a_nan_policy(tmp_path: Path) -> None:
     path = nan_checkpoint(SHIPPED, tmp_path / "nan" / "policy.pt")
     report = tmp_path / "eval.json"
-    done, took = _run(module("agents.apps.eval", str(path), "--episodes", "2", "--worlds", "1",
+    done, took = _run(module("apps.eval", str(path), "--episodes", "2", "--worlds", "1",
                              "--json", str(report)))
     assert done.returncode == 1, done.stdout + done.stderr
     assert "policy produced a non-finite speed" in done.stderr         # the agent's error
@@ -122,7 +122,7 @@ def test_acs_eval_stops_everything_when_the_agent_fails_on_a_nan_policy(tmp_path
 def test_acs_demo_fails_naming_the_child_that_died(tmp_path: Path) -> None:
     path = copy_checkpoint(SHIPPED, tmp_path / "run" / "policy.pt")
     flip_weight_bytes(path)
-    done, took = _run(module("agents.apps.demo", "--policy", str(path), "--episodes", "1",
+    done, took = _run(module("apps.demo", "--policy", str(path), "--episodes", "1",
                              "--no-record", "--out", str(tmp_path / "out")))
     assert done.returncode == 1, done.stdout + done.stderr
     assert "the agent exited with status 2 before the evaluator was done" in done.stderr
@@ -134,7 +134,7 @@ def test_an_agent_whose_every_command_is_refused_exits_1() -> None:
     endpoint = free_loopback_endpoint()
     server = _server(endpoint, argv=[sys.executable, "-c", REFUSING_SERVER])
     try:
-        done, took = _run(module("agents.apps.agent", "--sim", SIM, "--connect", endpoint,
+        done, took = _run(module("apps.agent", "--sim", SIM, "--connect", endpoint,
                                  "--log-level", "WARNING"))
     finally:
         stop_all([server])
@@ -151,12 +151,12 @@ def test_the_evaluator_fails_without_episodes_and_marks_a_short_report(tiny: Pat
     common = ["--sim", SIM, "--connect", endpoint]
     try:
         none = tmp_path / "none.json"
-        done, _ = _run(module("agents.apps.evaluator", *common, "--episodes", "3",
+        done, _ = _run(module("apps.evaluator", *common, "--episodes", "3",
                               "--idle-timeout", "1", "--json", str(none)))
         assert done.returncode == 1 and not none.exists(), done.stderr
         assert "no episode evaluated" in done.stderr
         short = tmp_path / "short.json"
-        evaluator = start(module("agents.apps.evaluator", *common, "--episodes", "50",
+        evaluator = start(module("apps.evaluator", *common, "--episodes", "50",
                                  "--idle-timeout", "2", "--json", str(short)),
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         wait_for_line(evaluator, "evaluator: listening", timeout_s=30)

@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from agents.study.completeness import exit_status, mark_completeness, stop_reason
+from agents.evaluation.completeness import exit_status, mark_completeness, stop_reason
 from launch.output import say
 from launch.watch import ChildExit, describe_exit
 

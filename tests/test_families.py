@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from acs_bridge.local import LocalBackend
-from agents.policies.obs_view import ObservationView
+from agents.pilots.obs_view import ObservationView
 from sim_server.config import ScenarioError, load_scenario, parse_scenario
 from sim_server.engine import AcsEngine
 from sim_server.env import make_env

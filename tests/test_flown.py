@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from agents.learn.checkpoint import load_checkpoint, sidecar_path
-from agents.study.flown import FlownRun, flown_runs, source_checkpoint
+from study.flown import FlownRun, flown_runs, source_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED_3 = ROOT / "policies" / "wargame3-maddpg" / "policy.pt"
@@ -62,7 +62,7 @@ def test_the_save_command_writes_a_copy_flown_behind_the_shield(
     shutil.copy(sidecar_path(SHIPPED_3), sidecar_path(source))
     run = FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 1, homing_m=800.0)
     command = run.save_command(source)
-    assert command[:3] == ["python", "-m", "bench.shield_probe"]
+    assert command[:3] == ["python", "-m", "study.shield_probe"]
     done = subprocess.run([sys.executable, *command[1:]], capture_output=True, text=True,
                           cwd=tmp_path, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert done.returncode == 0, done.stderr

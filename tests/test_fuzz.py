@@ -54,11 +54,11 @@ from acs_bridge.messages import (
 from acs_bridge.schema import ProtocolError
 from acs_bridge.session import free_loopback_endpoint, open_client
 from acs_bridge.validate import read_frame
-from agents.apps.weights_link import WeightsFeed, WeightsPublisher
-from agents.policies.scripted import GreedyPolicy
-from agents.study.metrics import EpisodeTracker
+from agents.evaluation.metrics import EpisodeTracker
+from agents.pilots.scripted import GreedyPolicy
 from agents.viz.feed import MonitorFeed
 from agents.viz.recorder import Recorder
+from apps.weights_link import WeightsFeed, WeightsPublisher
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 
@@ -314,7 +314,7 @@ def one_run(tmp_path: Path, procs: list[Proc], with_junk: bool) -> tuple[Outputs
     endpoint = free_loopback_endpoint()
     scenario = tmp_path / "short.toml"
     scenario.write_text(f'name = "short"\n[uav]\ncount = {N}\n[episode]\nmax_steps = 60\n')
-    procs.append(server := Proc("-m", "sim_server", "--listen", endpoint, "--sim", SIM,
+    procs.append(server := Proc("-m", "apps.server", "--listen", endpoint, "--sim", SIM,
                                 "--scenario", str(scenario), "--worlds", str(K),
                                 "--command-timeout", "60", "--log-level", "INFO"))
     server.wait_line("serving")

@@ -10,14 +10,14 @@ import pytest
 from acs_bridge.local import LocalBackend
 from acs_bridge.messages import Frame
 from agents.learn.checkpoint import load_checkpoint
-from agents.policies.homing import TerminalHoming, nearest_unfound
-from agents.policies.learned import LearnedPolicy
-from agents.policies.options import with_options
-from agents.policies.shield import RadarShield
-from agents.study.in_process import fly_episodes
-from bench.shield_probe import save_shielded
+from agents.pilots.homing import TerminalHoming, nearest_unfound
+from agents.pilots.learned import LearnedPolicy
+from agents.pilots.options import with_options
+from agents.pilots.shield import RadarShield
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
+from study.in_process import fly_episodes
+from study.shield_probe import save_shielded
 
 SHIPPED_3 = "policies/wargame3-maddpg/policy.pt"
 

@@ -30,7 +30,7 @@ from acs_bridge.local import LocalBackend
 from acs_bridge.messages import Command, Frame
 from acs_bridge.schema import ProtocolError, blob_header, packed
 from acs_bridge.validate import read_frame
-from agents.policies.scripted import GreedyPolicy
+from agents.pilots.scripted import GreedyPolicy
 from bench.measure import fixed_command, wargame_stepper
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine

@@ -15,9 +15,9 @@ from agents.learn.networks import Critic
 from agents.learn.registry import make_learner
 from agents.learn.replay import ReplayBuffer, Steps
 from agents.learn.updates import CloningTerm, cloning_loss
-from agents.policies.decisions import HeldCommands
-from agents.policies.demonstrations import DemonstrationMix
-from agents.policies.learned import LearnedPolicy
+from agents.pilots.decisions import HeldCommands
+from agents.pilots.demonstrations import DemonstrationMix
+from agents.pilots.learned import LearnedPolicy
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 
@@ -176,9 +176,9 @@ def test_demonstration_mix_flies_the_planner_on_the_first_worlds_only() -> None:
 
 
 def test_acs_train_hands_every_option_to_the_trainer_unchanged(tmp_path) -> None:
-    from agents.apps import train as train_app
-    from agents.apps.trainer import build_parser as trainer_parser
     from agents.learn.overrides import parse_sets, resolve
+    from apps import train as train_app
+    from apps.trainer import build_parser as trainer_parser
 
     args = train_app.build_parser().parse_args(
         ["--algo", "maddpg", "--set", "demo_worlds=2", "--set", "bc_weight=0.5",
@@ -190,7 +190,7 @@ def test_acs_train_hands_every_option_to_the_trainer_unchanged(tmp_path) -> None
 
 
 def test_the_agent_flies_the_options_its_hyperparameters_name() -> None:
-    from agents.apps.agent import with_options
+    from apps.agent import with_options
 
     scenario = load_scenario("wargame", agents=3)
     with LocalBackend(AcsEngine(scenario, n_worlds=2)) as backend:

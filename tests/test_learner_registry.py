@@ -9,7 +9,6 @@ import pytest
 
 from acs_bridge.engine import EngineInfo, ObservationField, StepResult
 from acs_bridge.messages import Frame, weights_from_bytes, weights_to_bytes
-from agents.apps import train, trainer
 from agents.learn.checkpoint import load_checkpoint, meta_from_info, save_checkpoint
 from agents.learn.experience import ExperienceBuilder
 from agents.learn.hparams import Hyperparameters
@@ -20,7 +19,8 @@ from agents.learn.registry import (
     learner_names,
     make_learner,
 )
-from agents.policies.learned import LearnedPolicy, weights_config
+from agents.pilots.learned import LearnedPolicy, weights_config
+from apps import train, trainer
 
 K, N, D = 3, 2, 4
 INFO = EngineInfo(engine="test", scenario="unit", agents=("a", "b"), n_worlds=K, n_radars=0,

@@ -6,7 +6,7 @@ import numpy as np
 
 from acs_bridge.messages import Command
 from acs_bridge.stepper import Stepper
-from agents.study.metrics import EpisodeTracker, markdown_table, summarise
+from agents.evaluation.metrics import EpisodeTracker, markdown_table, summarise
 from sim_server.config import parse_scenario
 from sim_server.engine import AcsEngine
 

@@ -126,14 +126,14 @@ def test_the_paper_s_episode_lengths() -> None:
 
 
 def test_the_greedy_policy_refuses_mpe_observations_clearly() -> None:
-    from agents.policies.scripted import GreedyPolicy
+    from agents.pilots.scripted import GreedyPolicy
 
     with pytest.raises(ValueError, match="fly a trained checkpoint instead"):
         GreedyPolicy(make_engine("mpe", "simple_spread", 3, 1).info)
 
 
 def test_the_server_refuses_an_unknown_scenario_clearly(endpoint: str) -> None:
-    done = subprocess.run([sys.executable, "-m", "sim_server", "--engine", "mpe", "--listen",
+    done = subprocess.run([sys.executable, "-m", "apps.server", "--engine", "mpe", "--listen",
                            endpoint], capture_output=True, text=True, timeout=DEADLINE_S)
     assert done.returncode == 2
     assert "acs-server: error: engine mpe has no scenario 'wargame'" in done.stderr

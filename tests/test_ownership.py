@@ -80,10 +80,10 @@ def test_shared_control_lets_two_agents_share_uavs(start_server, endpoint: str) 
 
 def test_both_agent_processes_say_so(start_server, endpoint: str, procs: list[Proc]) -> None:
     start_server(endpoint, "--agents", str(N), sim=SIM)
-    procs.append(alpha := Proc("-m", "agents.apps.agent", "--sim", SIM, "--connect", endpoint,
+    procs.append(alpha := Proc("-m", "apps.agent", "--sim", SIM, "--connect", endpoint,
                                "--agent", "alpha"))
     alpha.wait_line("flying")
-    procs.append(bravo := Proc("-m", "agents.apps.agent", "--sim", SIM, "--connect", endpoint,
+    procs.append(bravo := Proc("-m", "apps.agent", "--sim", SIM, "--connect", endpoint,
                                "--agent", "bravo", "--max-refusals", "5"))
     assert bravo.popen.wait(timeout=DEADLINE_S) == 1
     while bravo.line(1.0) is not None:

@@ -5,12 +5,12 @@ from pathlib import Path
 
 from test_results import record
 
-from agents.apps import demo as demo_app
-from agents.apps.results import main as results_main
-from agents.peers import torchrl_train
-from agents.study.peer_runs import PeerRun, peer_runs
-from agents.study.reproduce import reference_command
-from agents.study.results_doc import render
+from apps import demo as demo_app
+from apps.results import main as results_main
+from study.peer_runs import PeerRun, peer_runs
+from study.peers import torchrl_train
+from study.reproduce import reference_command
+from study.results_doc import render
 
 
 def test_peers_train_for_the_issues_budget_and_are_evaluated_as_the_references() -> None:

@@ -20,8 +20,7 @@ from torch import nn
 
 from acs_bridge.engine import EngineInfo
 from agents.learn.checkpoint import meta_from_info
-from agents.peers import torchrl_train
-from agents.policies.external import (
+from agents.pilots.external import (
     ACTION_FIELDS,
     ExternalActorError,
     ExternalPolicy,
@@ -31,6 +30,7 @@ from agents.policies.external import (
 )
 from launch.procs import wait_for_line
 from sim_server.env import make_env
+from study.peers import torchrl_train
 
 BIN = Path(sys.executable).parent
 
@@ -152,8 +152,8 @@ def test_the_exported_actor_is_torchrls_deterministic_policy(algo: str) -> None:
     from torchrl.envs import RewardSum, TransformedEnv
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
 
-    from agents.peers.env import WithoutInfos
-    from agents.peers.recipes import RECIPES
+    from study.peers.env import WithoutInfos
+    from study.peers.recipes import RECIPES
 
     torch.manual_seed(0)
     base = PettingZooWrapper(env=WithoutInfos(make_env("wargame", 3)), seed=1)
@@ -171,7 +171,7 @@ def test_the_exported_actor_is_torchrls_deterministic_policy(algo: str) -> None:
 
 
 def train_command(out: Path, algo: str, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "agents.peers.torchrl_train", "--algo", algo, "--seed", "2",
+    return [sys.executable, "-m", "study.peers.torchrl_train", "--algo", algo, "--seed", "2",
             "--out", str(out), "--progress-every", "0", *extra]
 
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from acs_bridge.local import LocalBackend
-from agents.policies.planner import RadarAwarePlanner, WorldPlan, clear_segments
-from agents.study.in_process import fly_episodes
+from agents.pilots.planner import RadarAwarePlanner, WorldPlan, clear_segments
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
+from study.in_process import fly_episodes
 
 
 def test_clear_segments_sees_a_crossing_and_a_miss() -> None:

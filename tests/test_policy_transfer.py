@@ -9,7 +9,7 @@ from acs_bridge.local import LocalBackend
 from agents.learn.checkpoint import CheckpointError, meta_from_info, save_checkpoint
 from agents.learn.hparams import Hyperparameters
 from agents.learn.registry import make_learner
-from agents.policies.learned import LearnedPolicy
+from agents.pilots.learned import LearnedPolicy
 from sim_server.engines import make_engine
 
 

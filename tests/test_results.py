@@ -5,11 +5,11 @@ from pathlib import Path
 
 import pytest
 
-from agents.apps import eval as eval_app
-from agents.apps import train as train_app
-from agents.apps.results import main as results_main
-from agents.study.reproduce import default_runs
-from agents.study.results_doc import load_records, render
+from apps import eval as eval_app
+from apps import train as train_app
+from apps.results import main as results_main
+from study.reproduce import default_runs
+from study.results_doc import load_records, render
 
 
 def test_matrix_covers_the_issue_and_its_commands_parse() -> None:
@@ -107,7 +107,7 @@ def test_reference_and_transfer_rows(tmp_path: Path) -> None:
 
 
 def test_a_failing_step_names_its_log(tmp_path: Path) -> None:
-    from agents.study.reproduce import run_logged
+    from study.reproduce import run_logged
 
     log = tmp_path / "run" / "reproduce.log"
     with pytest.raises(RuntimeError, match=r"missing: acs-eval failed \(exit 2\); see .*log"):

@@ -63,7 +63,7 @@ def test_the_proximity_penalty_is_charged_only_when_weighted() -> None:
     from sim_server.config import load_scenario
     from sim_server.engine import AcsEngine
 
-    avoid = load_scenario("agents/study/scenarios/wargame-avoid.toml", agents=3)
+    avoid = load_scenario("study/scenarios/wargame-avoid.toml", agents=3)
     off = dataclasses.replace(avoid, reward=dataclasses.replace(avoid.reward,
                                                                 proximity_penalty=0.0))
     rewards = []

@@ -13,7 +13,7 @@ from sim_server.config import ScenarioError, load_scenario, parse_scenario
 from sim_server.engine import AcsEngine
 from sim_server.route_field import RouteField
 
-ROUTE_SCENARIO = "agents/study/scenarios/wargame-route.toml"
+ROUTE_SCENARIO = "study/scenarios/wargame-route.toml"
 NO_RADAR = np.zeros((0, 2))
 
 

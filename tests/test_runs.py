@@ -22,7 +22,7 @@ from support import DEADLINE_S, Proc, viz_args
 
 from acs_bridge.client import Client, IncompatibleRunError, NewRunError
 from acs_bridge.session import free_loopback_endpoint
-from agents.viz.cli import segment_path
+from apps.viz import segment_path
 
 pytestmark = pytest.mark.e2e
 
@@ -37,7 +37,7 @@ def stamp(line: str) -> datetime:
 
 def server(endpoint: str, scenario: Path, *extra: str) -> tuple[Proc, str, datetime]:
     """A server process; its run id and when it was up (its ``serving`` line)."""
-    proc = Proc("-m", "sim_server", "--listen", endpoint, "--sim", SIM, "--scenario",
+    proc = Proc("-m", "apps.server", "--listen", endpoint, "--sim", SIM, "--scenario",
                 str(scenario), "--worlds", "2", "--log-level", "INFO", *extra)
     line = proc.wait_line("serving")
     return proc, line.split(" run ")[1].split()[0], stamp(line)
@@ -56,11 +56,11 @@ def test_a_restart_on_the_same_port_is_followed_by_every_client(tmp_path: Path,
     report, save = tmp_path / "eval.json", tmp_path / "runs.rrd"
     first, run1, _ = server(endpoint, scenario)
     procs.append(first)
-    procs.append(evaluator := Proc("-m", "agents.apps.evaluator", "--sim", SIM, "--connect",
+    procs.append(evaluator := Proc("-m", "apps.evaluator", "--sim", SIM, "--connect",
                                    endpoint, "--json", str(report)))
     procs.append(viz := Proc(*viz_args(SIM, endpoint, save)))
     viz.wait_line("acs-viz: following")
-    procs.append(agent := Proc("-m", "agents.apps.agent", "--sim", SIM, "--connect", endpoint))
+    procs.append(agent := Proc("-m", "apps.agent", "--sim", SIM, "--connect", endpoint))
     evaluator.wait_line("episode 2 ")
     with Client(sim=SIM, connect=endpoint, agent="probe", commands=False, observer=True,
                 join="latest") as probe:  # kill it in the middle of an episode
@@ -90,7 +90,7 @@ def test_a_restart_on_the_same_port_is_followed_by_every_client(tmp_path: Path,
     cut = [i for i in data["interrupted"] if i["cause"] == "new_run"]
     assert cut and all(i["run"] == run1 for i in cut)  # the episodes the kill cut short
     for path in (save, segment_path(save, run2)):      # one recording per run
-        verify = subprocess.run([sys.executable, "-m", "agents.viz.replay", str(path),
+        verify = subprocess.run([sys.executable, "-m", "apps.replay", str(path),
                                  "--verify"], capture_output=True, text=True,
                                 timeout=DEADLINE_S)
         assert verify.returncode == 0, verify.stderr

@@ -13,11 +13,11 @@ from pathlib import Path
 import pytest
 
 from acs_bridge.client import Client
-from acs_bridge.router import READY_LINE as ROUTER_READY
 from acs_bridge.session import free_loopback_endpoint
-from agents.apps.trainer import READY_LINE as TRAINER_READY
 from agents.learn.checkpoint import load_checkpoint
 from agents.learn.hparams import Hyperparameters
+from apps.router import READY_LINE as ROUTER_READY
+from apps.trainer import READY_LINE as TRAINER_READY
 from launch.procs import module, start, stop_all, wait_for_line
 
 pytestmark = pytest.mark.e2e  # every test here starts real processes
@@ -35,7 +35,7 @@ def procs() -> Iterator[list[subprocess.Popen]]:
 
 def start_router(procs: list[subprocess.Popen], listen: str, *args: str) -> subprocess.Popen:
     """``acs-router`` on ``listen``, once it says it is ready."""
-    proc = start(module("acs_bridge.router", "--listen", listen, *args),
+    proc = start(module("apps.router", "--listen", listen, *args),
                             stdout=subprocess.PIPE, text=True)
     procs.append(proc)
     wait_for_line(proc, ROUTER_READY, timeout_s=30)
@@ -49,7 +49,7 @@ def start_servers(procs: list[subprocess.Popen], router: str, sims: tuple[str, .
     own = {sim: free_loopback_endpoint() for sim in sims}
     for sim in sims:
         procs.append(start(module(
-            "sim_server", "--listen", own[sim], "--connect", router, "--sim", sim,
+            "apps.server", "--listen", own[sim], "--connect", router, "--sim", sim,
             "--worlds", "2", "--command-timeout", "30", "--log-level", "WARNING", *args)))
     for sim in sims:
         with Client(sim=sim, connect=router, agent="probe", timeout_s=30):
@@ -79,7 +79,7 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
     start_router(procs, router)
     own = start_servers(procs, router, SIMS)
     trainer = start(module(
-        "agents.apps.trainer", "--sim", ",".join(SIMS), "--connect", router, "--algo", "maddpg",
+        "apps.trainer", "--sim", ",".join(SIMS), "--connect", router, "--algo", "maddpg",
         "--set", "warmup_steps=60", "--set", "batch_size=32", "--set", "buffer_size=2000",
         "--publish-every", "5", "--progress-every", "0.5", "--minutes", "2", "--out",
         str(tmp_path / "run")), stdout=subprocess.PIPE, text=True)
@@ -92,7 +92,7 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
         connect = own[sim] if sim == SIMS[-1] else router
         with logs[sim].open("w") as log:
             procs.append(start(module(
-                "agents.apps.agent", "--sim", sim, "--connect", connect, "--agent", f"a{sim}",
+                "apps.agent", "--sim", sim, "--connect", connect, "--agent", f"a{sim}",
                 "--train", "--idle-timeout", "60"), stdout=log, stderr=subprocess.STDOUT))
     # the agents start one after another: stop the trainer once every sim has fed it and
     # every agent flies with published weights (a fixed --updates count could be reached
@@ -118,7 +118,7 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
 
 
 def test_trainer_refuses_a_sim_named_twice() -> None:
-    done = subprocess.run(module("agents.apps.trainer", "--sim", "a,a", "--connect",
+    done = subprocess.run(module("apps.trainer", "--sim", "a,a", "--connect",
                                  free_loopback_endpoint()), capture_output=True, text=True,
                           timeout=60)
     assert done.returncode == 2 and "twice" in done.stderr

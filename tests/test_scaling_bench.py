@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 from acs_bridge.stepper import Stepper
-from bench import acs_bench, scaling_bench
+from apps import bench as acs_bench
+from bench import scaling_bench
 from bench.scaling_bench import MEMORY_FACTOR, PHASES, frame_cap, main, measure_case
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -63,7 +63,7 @@ def test_infeasible_layout_is_a_clear_error() -> None:
                                    ["--worlds", "-2"], ["--mode", "fast"],
                                    ["--command-timeout", "nan"], ["--sim", "a/b"]])
 def test_server_cli_refuses_bad_flags(flags: list[str]) -> None:
-    result = subprocess.run([sys.executable, "-m", "sim_server", *flags], capture_output=True,
+    result = subprocess.run([sys.executable, "-m", "apps.server", *flags], capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 2
     assert "error" in result.stderr and "Traceback" not in result.stderr

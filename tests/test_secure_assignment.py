@@ -7,7 +7,7 @@ from pathlib import Path
 
 import yaml
 
-from launch.secure import cli
+from apps import secure as cli
 
 COMPOSE = """services:
   server:

@@ -38,8 +38,9 @@ from acs_bridge.session import (
     open_client,
 )
 from acs_bridge.zenoh_config import ZenohOptions
+from apps import secure as cli
 from launch.procs import module, running
-from launch.secure import cli, configs
+from launch.secure import configs
 
 pytestmark = pytest.mark.e2e
 
@@ -92,7 +93,7 @@ def secure(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def serve(folder: Path, config: Path) -> Iterator[str]:
     """Run a secured lockstep server until the block ends; yields its endpoint."""
     endpoint = free_loopback_endpoint("tls")
-    argv = module("sim_server", "--listen", endpoint, "--sim", SIM, "--agents", "3",
+    argv = module("apps.server", "--listen", endpoint, "--sim", SIM, "--agents", "3",
                   "--command-timeout", "60", "--log-level", "WARNING", "--zenoh-config",
                   str(config))
     with running(argv):

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from acs_bridge.session import free_loopback_endpoint
-from launch.secure import cli
+from apps import secure as cli
 
 pytestmark = pytest.mark.e2e
 
@@ -89,7 +89,7 @@ def test_a_launcher_gives_its_zenoh_config_to_every_child(tmp_path: Path) -> Non
     config.write_text(json.dumps({"transport": {"auth": {"usrpwd": {
         "user": "job", "password": "s3cret", "dictionary_file": str(users)}}}}))
     env = {k: v for k, v in os.environ.items() if k != "ZENOH_CONFIG"}
-    result = subprocess.run([sys.executable, "-m", "agents.apps.demo", "--episodes", "1",
+    result = subprocess.run([sys.executable, "-m", "apps.demo", "--episodes", "1",
                              "--policy", "greedy", "--out", str(tmp_path / "runs"),
                              "--zenoh-config", str(config)], capture_output=True, text=True,
                             timeout=JOB_TIMEOUT_S, env=env)

@@ -11,12 +11,12 @@ import torch
 
 from acs_bridge.local import LocalBackend
 from agents.learn.hparams import Hyperparameters
-from agents.policies.learned import LearnedPolicy
-from agents.policies.options import shield_for
-from agents.policies.shield import Goals, RadarShield, shield_headings, turned_toward
-from agents.study.in_process import fly_episodes
+from agents.pilots.learned import LearnedPolicy
+from agents.pilots.options import shield_for
+from agents.pilots.shield import Goals, RadarShield, shield_headings, turned_toward
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
+from study.in_process import fly_episodes
 
 SHIPPED_3 = "policies/wargame3-maddpg/policy.pt"
 RADAR = np.array([[[0.0, 0.0]]])
@@ -79,7 +79,7 @@ def test_the_margin_is_a_checked_optional_hyperparameter() -> None:
 
 def test_a_shielded_copy_keeps_the_weights_and_carries_the_margin(tmp_path: Path) -> None:
     from agents.learn.checkpoint import load_checkpoint
-    from bench.shield_probe import save_shielded
+    from study.shield_probe import save_shielded
 
     out = tmp_path / "shielded.pt"
     save_shielded(SHIPPED_3, str(out), 250.0)

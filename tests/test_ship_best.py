@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from agents.learn.checkpoint import sidecar_path
-from agents.study.reproduce import RUNS_DIR, Run, ship_best
+from study.reproduce import RUNS_DIR, Run, ship_best
 
 
 def _evaluated(results: Path, run: Run, success: float, arrivals: float) -> None:

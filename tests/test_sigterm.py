@@ -70,7 +70,7 @@ def rig(tmp_path: Path) -> Iterator[Rig]:
 
 
 def case_router(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
-    proc = rig.start("acs_bridge.router", "--listen", rig.endpoint, piped=True)
+    proc = rig.start("apps.router", "--listen", rig.endpoint, piped=True)
     wait_for_line(proc, "router: ready", timeout_s=60)
     return proc, lambda: None
 
@@ -81,7 +81,7 @@ def case_server(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
 
 def case_agent(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     rig.server()
-    proc = rig.start("agents.apps.agent", *rig.client_args(), piped=True)
+    proc = rig.start("apps.agent", *rig.client_args(), piped=True)
     wait_for_line(proc, lambda line: "greedy policy" in line, timeout_s=60)
     return proc, lambda: None
 
@@ -89,23 +89,23 @@ def case_agent(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
 def case_evaluator(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     rig.server()
     report = rig.tmp / "eval.json"
-    proc = rig.start("agents.apps.evaluator", *rig.client_args(), "--json", str(report), piped=True)
+    proc = rig.start("apps.evaluator", *rig.client_args(), "--json", str(report), piped=True)
     wait_for_line(proc, "evaluator: listening", timeout_s=60)
-    rig.start("agents.apps.agent", *rig.client_args())
+    rig.start("apps.agent", *rig.client_args())
     wait_for_line(proc, lambda line: "acs.evaluator episode" in line, timeout_s=60)
     return proc, lambda: json.loads(report.read_text())["episodes"] >= 1 or pytest.fail()
 
 
 def case_visualiser(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     rig.server()
-    rig.start("agents.apps.agent", *rig.client_args())
+    rig.start("apps.agent", *rig.client_args())
     recording = rig.tmp / "term.rrd"
-    proc = rig.start("agents.viz.cli", "--sim", SIM, "--connect", rig.endpoint, "--save",
+    proc = rig.start("apps.viz", "--sim", SIM, "--connect", rig.endpoint, "--save",
                      str(recording), "--nice", "0", piped=True)
     wait_for_line(proc, lambda line: "acs-viz: following" in line, timeout_s=60)
 
     def check() -> None:
-        verify = subprocess.run(module("agents.viz.replay", str(recording), "--verify"),
+        verify = subprocess.run(module("apps.replay", str(recording), "--verify"),
                                 capture_output=True, text=True, timeout=60)
         assert verify.returncode == 0, verify.stdout + verify.stderr
 
@@ -115,12 +115,12 @@ def case_visualiser(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
 def case_trainer(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     rig.server()
     out = rig.tmp / "run"
-    proc = rig.start("agents.apps.trainer", *rig.client_args(), "--algo", "maddpg", "--set",
+    proc = rig.start("apps.trainer", *rig.client_args(), "--algo", "maddpg", "--set",
                      "warmup_steps=40", "--set", "batch_size=16", "--set", "buffer_size=1000",
                      "--progress-every", "0.3", "--checkpoint-every", "600", "--out", str(out),
                      piped=True)
     wait_for_line(proc, "trainer: ready", timeout_s=60)
-    rig.start("agents.apps.agent", *rig.client_args(), "--train")
+    rig.start("apps.agent", *rig.client_args(), "--train")
     wait_for_line(proc, lambda line: line.startswith("{") and json.loads(line)["updates"] > 0,
                   timeout_s=60)
     return proc, lambda: load_checkpoint(out / "policy.pt").learner.updates > 0 or pytest.fail()

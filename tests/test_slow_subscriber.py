@@ -68,13 +68,13 @@ def test_episode_0_is_evaluated_when_frame_0_came_before_the_evaluator(
     endpoint, report = free_loopback_endpoint(), tmp_path / "eval.json"
     scenario = tmp_path / "short.toml"
     scenario.write_text('name = "short"\n[uav]\ncount = 3\n[episode]\nmax_steps = 20\n')
-    procs.append(server := Proc("-m", "sim_server", "--listen", endpoint, "--sim", "e0",
+    procs.append(server := Proc("-m", "apps.server", "--listen", endpoint, "--sim", "e0",
                                 "--scenario", str(scenario), "--worlds", "2",
                                 "--log-level", "INFO"))
     server.wait_line("serving")          # frame 0 is out: nobody was listening
-    procs.append(evaluator := Proc("-m", "agents.apps.evaluator", "--sim", "e0", "--connect",
+    procs.append(evaluator := Proc("-m", "apps.evaluator", "--sim", "e0", "--connect",
                                    endpoint, "--episodes", "2", "--json", str(report)))
-    procs.append(agent := Proc("-m", "agents.apps.agent", "--sim", "e0", "--connect",
+    procs.append(agent := Proc("-m", "apps.agent", "--sim", "e0", "--connect",
                                endpoint, "--log-level", "WARNING"))
     assert evaluator.popen.wait(timeout=DEADLINE_S) == 0, evaluator.seen
     agent.kill()

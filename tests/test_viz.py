@@ -153,7 +153,7 @@ def test_recording_matches_the_frames_the_server_sent(start_server, endpoint: st
         procs.append(viz := Proc(*viz_args(sim, endpoint, save, "--world", str(world),
                                            "--episodes", "1")))
         viz.wait_line("acs-viz: following")
-        procs.append(agent := Proc("-m", "agents.apps.agent", "--sim", sim, "--connect", endpoint,
+        procs.append(agent := Proc("-m", "apps.agent", "--sim", sim, "--connect", endpoint,
                                    "--max-ticks", "45", "--log-level", "WARNING"))
         assert agent.popen.wait(timeout=DEADLINE_S) == 0
         assert viz.popen.wait(timeout=DEADLINE_S) == 0, viz.seen
@@ -174,7 +174,7 @@ def test_recording_matches_the_frames_the_server_sent(start_server, endpoint: st
     radar = ticks_of(recording, paths.radar(0), "Points3D:positions")
     assert np.array_equal(np.array(radar[0][0], dtype=np.float32),
                           first.state.radar["enu"][world, 0].astype(np.float32))
-    verify = subprocess.run([sys.executable, "-m", "agents.viz.replay", str(save), "--verify"],
+    verify = subprocess.run([sys.executable, "-m", "apps.replay", str(save), "--verify"],
                             capture_output=True, text=True, timeout=DEADLINE_S)
     assert verify.returncode == 0, verify.stderr
 
@@ -214,7 +214,7 @@ def test_a_stalled_visualiser_does_not_stop_lockstep(start_server, endpoint: str
     assert stalled_until == 8050
     dropped = int(summary.split(" dropped while behind")[0].rsplit(" ", 1)[-1])
     assert dropped == 0, summary  # what the stall cost was refilled from the history
-    verify = subprocess.run([sys.executable, "-m", "agents.viz.replay", str(save), "--verify"],
+    verify = subprocess.run([sys.executable, "-m", "apps.replay", str(save), "--verify"],
                             capture_output=True, text=True, timeout=DEADLINE_S)
     assert verify.returncode == 0, verify.stderr
     recording = read_recording(save)
@@ -225,7 +225,7 @@ def test_a_stalled_visualiser_does_not_stop_lockstep(start_server, endpoint: str
 
 
 def test_the_visualiser_needs_no_engine() -> None:
-    code = ("import sys, agents.viz.cli, agents.viz.replay, agents.viz.readback; "
+    code = ("import sys, apps.viz, apps.replay, agents.viz.readback; "
             "sys.exit('sim_server' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code], timeout=DEADLINE_S).returncode == 0
 

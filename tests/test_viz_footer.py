@@ -18,11 +18,11 @@ from support import DEADLINE_S
 from acs_bridge.local import LocalBackend
 from agents.viz import paths
 from agents.viz.analytics import disabled_env
-from agents.viz.cli import build_parser, open_recording
 from agents.viz.logger import RerunLogger
 from agents.viz.readback import read_recording
 from agents.viz.recorder import Recorder
-from agents.viz.replay import rerun_command
+from apps.replay import rerun_command
+from apps.viz import build_parser, open_recording
 from launch.atomic import partial_path, replace_atomic
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
@@ -55,7 +55,7 @@ def verify(path: Path, *options: str, env: dict[str, str]) -> int:
 
 def replay_verify(path: Path) -> int:
     """Exit status of ``acs-replay path --verify``."""
-    return subprocess.run([sys.executable, "-m", "agents.viz.replay", str(path), "--verify"],
+    return subprocess.run([sys.executable, "-m", "apps.replay", str(path), "--verify"],
                           capture_output=True, timeout=DEADLINE_S).returncode
 
 

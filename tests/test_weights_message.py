@@ -12,7 +12,7 @@ from acs_bridge.messages import Weights, weights_from_bytes, weights_to_bytes
 from acs_bridge.schema import ProtocolError, encode
 from agents.learn.hparams import Hyperparameters
 from agents.learn.registry import make_learner
-from agents.policies.learned import LearnedPolicy, weights_config
+from agents.pilots.learned import LearnedPolicy, weights_config
 
 
 def _arrays() -> dict[str, np.ndarray]:

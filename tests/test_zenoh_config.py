@@ -154,7 +154,7 @@ def test_commands_refuse_bad_zenoh_input_without_a_traceback(tmp_path: Path) -> 
     for argv, code, message in [
         (["-m", "acs_bridge.health", "--zenoh-config", missing, "--timeout", "1"], 1,
          "does not exist"),
-        (["-m", "acs_bridge.router", "--zenoh-config", broken, "--listen",
+        (["-m", "apps.router", "--zenoh-config", broken, "--listen",
           free_loopback_endpoint()], 2, "cannot read Zenoh config file"),
         (["-m", "acs_bridge.health", "--zenoh-cfg", "no-colon"], 2, "KEY:VALUE"),
     ]:
@@ -171,12 +171,10 @@ def _help_of(main: object, capsys: pytest.CaptureFixture[str]) -> str:
 
 
 def test_every_command_takes_the_zenoh_flags(capsys: pytest.CaptureFixture[str]) -> None:
-    from acs_bridge import health, router
-    from agents.apps import agent, demo, eval, evaluator, train, trainer
-    from agents.viz import cli as viz
-    from bench import acs_bench, pingpong
-    from launch import up
-    from sim_server import cli as server
+    from acs_bridge import health
+    from apps import agent, demo, eval, evaluator, router, server, train, trainer, up, viz
+    from apps import bench as acs_bench
+    from bench import pingpong
     for module in (server, router, health, agent, evaluator, trainer, viz, demo, eval, train,
                    acs_bench, pingpong, up):
         text = _help_of(module.main, capsys)
@@ -184,8 +182,8 @@ def test_every_command_takes_the_zenoh_flags(capsys: pytest.CaptureFixture[str])
 
 
 def test_launchers_pass_the_options_to_every_child(tmp_path: Path) -> None:
-    from agents.apps import train
     from agents.learn.hparams import Hyperparameters
+    from apps import train
     args = train.build_parser().parse_args(["--zenoh-config", "z.json5",
                                             "--zenoh-cfg", "queries_default_timeout:5"])
     forwarded = ["--zenoh-config", str(Path("z.json5").absolute()),

@@ -1,6 +1,6 @@
 """DIS output: the battle as IEEE 1278.1 Entity State PDUs (``acs-dis``, docs/dis.md).
 
-The ``acs-dis`` process (:mod:`agents.apps.dis`) follows the lossy ``monitor`` frame stream
+The ``acs-dis`` process (:mod:`apps.dis`) follows the lossy ``monitor`` frame stream
 as an observer and sends, every tick, one Entity State PDU per UAV, radar and target of one
 world over UDP. It imports ``acs_bridge`` only, never the engine.
 

@@ -5,5 +5,5 @@ The protocol is :mod:`agents.learn.learner`; :mod:`agents.learn.registry` names 
 (``maddpg``: :mod:`agents.learn.maddpg`, ``mardpg``: :mod:`agents.learn.mardpg`), which share
 :mod:`agents.learn.base` and the update rules of :mod:`agents.learn.updates`.
 
-Nothing here opens a Zenoh session or starts a process; ``agents.apps`` does.
+Nothing here opens a Zenoh session or starts a process; ``apps`` does.
 """

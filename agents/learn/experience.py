@@ -22,7 +22,7 @@ burn-in of :mod:`agents.learn.replay` refreshes.
 
 Two options of the learner's hyperparameters change what is stored: with ``demo_worlds`` D
 the transitions of this simulation's worlds ``0 .. D-1`` (flown by the radar-aware planner,
-:mod:`agents.policies.demonstrations`) are flagged ``demo``; with ``action_repeat`` M > 1 the
+:mod:`agents.pilots.demonstrations`) are flagged ``demo``; with ``action_repeat`` M > 1 the
 per-tick steps are folded into one transition per decision (:mod:`agents.learn.macro`).
 """
 

@@ -92,7 +92,7 @@ class Hyperparameters:
     grows M times. 1: a decision every tick (the paper). Feed-forward learners only."""
     demo_worlds: int = 0
     """Demonstrations: while training, the first ``demo_worlds`` worlds of every simulation
-    are flown by the radar-aware planner (``agents.policies.planner``) instead of the actors,
+    are flown by the radar-aware planner (``agents.pilots.planner``) instead of the actors,
     and their transitions are marked as demonstrations in the replay buffer (DDPGfD-style
     replay seeding, kept up for the whole run). 0: none. Evaluation never uses the planner."""
     bc_weight: float = 0.0
@@ -103,7 +103,7 @@ class Hyperparameters:
     """Keep the behaviour-cloning term only on demonstration samples where the critic values
     the demonstrated action above the actor's (the Q-filter of Nair et al. 2018)."""
     shield_margin_m: float = 0.0
-    """Radar shield (``agents.policies.shield``): the agent turns any heading that would enter
+    """Radar shield (``agents.pilots.shield``): the agent turns any heading that would enter
     a radar's range plus this margin within the shield's look-ahead onto the closest clear
     heading, in training and evaluation alike; the trainer stores the applied command, so
     the learner learns from what was flown. 0: off (the actors' commands go out unchanged)."""
@@ -117,9 +117,9 @@ class Hyperparameters:
     shield is on."""
     shield_lookahead_m: float = 900.0
     """How far ahead a heading must be clear of every radar's disc for the shield to let it
-    pass (``agents.policies.shield.LOOKAHEAD_M``; about 26 s at 35 m/s)."""
+    pass (``agents.pilots.shield.LOOKAHEAD_M``; about 26 s at 35 m/s)."""
     homing_m: float = 0.0
-    """Terminal homing (``agents.policies.homing``): a UAV within this distance of its nearest
+    """Terminal homing (``agents.pilots.homing``): a UAV within this distance of its nearest
     unfound target flies straight at it, in training and evaluation alike (the radar shield,
     when on, still guards that heading; the trainer stores what was flown). 0: off, the
     actors fly every tick."""
@@ -198,7 +198,7 @@ class Hyperparameters:
 
 
 SHIELD_VERSIONS = (1, 2)
-"""The radar shields ``shield_version`` can name (``agents.policies.shield``)."""
+"""The radar shields ``shield_version`` can name (``agents.pilots.shield``)."""
 OPTIONAL_FIELDS = ("action_repeat", "demo_worlds", "bc_weight", "bc_q_filter", "shield_margin_m",
                    "shield_lookahead_m", "homing_m")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""

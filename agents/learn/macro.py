@@ -2,7 +2,7 @@
 
 With ``Hyperparameters.action_repeat`` M > 1 the acting side decides at the episode steps
 that are multiples of M and holds the command in between
-(:class:`~agents.policies.decisions.HeldCommands`). :class:`MacroSteps` turns the per-tick
+(:class:`~agents.pilots.decisions.HeldCommands`). :class:`MacroSteps` turns the per-tick
 steps the trainer rebuilds from frames back into decisions: a decision opens on a step whose
 observation ``x`` is at an episode step ``e`` with ``e % M == 0`` (its action is the command
 applied on that tick), collects the rewards of the ticks it lasts, and closes on the first

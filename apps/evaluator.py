@@ -1,0 +1,204 @@
+"""``acs-evaluator``: a subscriber that reports episode metrics of a running simulation.
+
+    acs-evaluator --sim default --episodes 100 --json runs/eval.json
+
+It only listens to frames, so it can watch any agent fly any engine. It is an observer
+(:class:`~acs_bridge.client.Client` with ``observer=True``): it follows the lossy ``monitor``
+key, so stopping it never slows the simulation, and refills what it missed from the server's
+history, from the run's first frame on, as far back as the history holds (episode 0 is
+evaluated even when the server published it before the evaluator subscribed); whatever
+could not be recovered is reported
+(``lost_frames``). A server restart closes the episodes in progress as interrupted (never
+counted) and the report keeps runs apart (``runs``; one table row per run).
+It prints a line per finished episode, and at the end (episodes reached, Ctrl-C, SIGTERM or
+an idle server) the totals as a Markdown table; ``--json`` writes the report atomically,
+before anything is printed (a launcher gone from the other end of stdout cannot lose it).
+
+Its memory is bounded however long it runs (:mod:`agents.evaluation.episode_log`): the totals
+count every finished episode, the report lists the first ``--keep-episodes`` of them
+(``per_episode``; ``per_episode_left_out`` counts the rest), and ``--episodes-jsonl FILE``
+streams every one as a JSON line (grown as ``FILE.partial``, flushed as episodes finish,
+renamed to ``FILE`` at the end, before the report is written). Every few seconds it hands
+the C heap's free memory back to the system (:mod:`launch.heap`), so the frames of a backlog
+(it fell behind and caught up) do not stay resident.
+
+The report says whether the evaluation is ``complete`` (:mod:`agents.evaluation.completeness`).
+Exit status 1 when no episode finished (then no report is written: there is nothing to
+report) or when fewer than ``--episodes`` finished because the frames stopped coming; 0 when
+the episodes were reached or a signal stopped it after at least one; 2 when it cannot start.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import os
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TextIO
+
+from acs_bridge.client import Client, GatewayTimeoutError, IncompatibleRunError
+from acs_bridge.lifecycle import stop_on_signals
+from acs_bridge.session import (
+    RouterUnreachableError,
+    add_server_endpoint_argument,
+)
+from acs_bridge.zenoh_config import zenoh_options
+from agents.evaluation.completeness import exit_status, mark_completeness, stop_reason
+from agents.evaluation.episode_log import DEFAULT_KEPT_EPISODES, EpisodeLog
+from agents.evaluation.metrics import EpisodeTracker
+from agents.evaluation.runs import add_stream_account, runs_table
+from launch.atomic import partial_path, replace_atomic, write_json_atomic
+from launch.heap import HeapRelease
+from launch.output import say
+
+log = logging.getLogger("acs.evaluator")
+
+READY_LINE = "evaluator: listening"
+"""Printed on stdout once subscribed, so launchers can start the agent after it."""
+
+
+def evaluate(client: Client, episodes: int | None, stop: threading.Event,
+             idle_timeout_s: float, book: EpisodeLog | None = None) -> EpisodeLog:
+    """Collect episodes from the frame stream into ``book`` (a new :class:`EpisodeLog` if
+    None) until a limit, a stop, or silence; return it."""
+    book = EpisodeLog() if book is None else book
+    tracker = EpisodeTracker(client.info.engine.n_targets)
+    heap = HeapRelease()
+    last_frame = time.monotonic()
+    while not stop.is_set() and (episodes is None or book.episodes < episodes):
+        heap.maybe()
+        try:
+            frame = client.next_frame(timeout_s=0.25)
+        except IncompatibleRunError as exc:
+            log.error("%s", exc)
+            break
+        if frame is None:
+            if time.monotonic() - last_frame >= idle_timeout_s:
+                log.info("no frame for %.0fs; stopping", idle_timeout_s)
+                break
+            continue
+        last_frame = time.monotonic()
+        tracker.add(frame)
+        for record in book.take(tracker):
+            log.info("episode %d (world %d): %d steps, %d arrivals, %d detected, %s",
+                     book.episodes, record.world, record.steps, record.arrivals,
+                     record.detections, record.reason)
+    return book
+
+
+@contextlib.contextmanager
+def episode_stream(path: Path | None) -> Iterator[TextIO | None]:
+    """The JSON-lines file of every finished episode (None without ``path``): written as
+    ``path.partial`` and renamed to ``path`` when the evaluation ends (episodes reached, a
+    signal, silence; a crashed or killed evaluator leaves only the partial, its lines whole
+    up to the last flush)."""
+    if path is None:
+        yield None
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with partial_path(path).open("w", encoding="utf-8") as out:
+        yield out
+    replace_atomic(partial_path(path), path)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``acs-evaluator``."""
+    p = argparse.ArgumentParser(prog="acs-evaluator", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--sim", default="default", help="simulation id to watch")
+    add_server_endpoint_argument(p)
+    p.add_argument("--episodes", type=int, default=None,
+                   help="stop after this many finished episodes")
+    p.add_argument("--json", type=Path, default=None, help="write the report here")
+    p.add_argument("--keep-episodes", type=int, default=DEFAULT_KEPT_EPISODES,
+                   help="finished episodes listed in the report's per_episode (the totals "
+                   "count every one; per_episode_left_out counts those not listed)")
+    p.add_argument("--episodes-jsonl", type=Path, default=None, metavar="FILE",
+                   help="also write every finished episode to FILE, one JSON line each")
+    p.add_argument("--label", default=None, help="row label of the Markdown table")
+    p.add_argument("--idle-timeout", type=float, default=60.0,
+                   help="stop when no frame arrives for this many seconds")
+    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING"))
+    return p
+
+
+def unwritable(path: Path) -> str | None:
+    """Why a file cannot be written at ``path`` (checked before hours of evaluation), or None;
+    makes its folder, as the atomic write at the end would."""
+    folder = path.parent
+    if path.is_dir():
+        return "is a folder"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"cannot make its folder ({exc.strerror or exc})"
+    if not os.access(folder, os.W_OK):
+        return f"folder {folder} is not writable"
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-evaluator``."""
+    args = build_parser().parse_args(argv)
+    if args.episodes is not None and args.episodes < 1:
+        print("acs-evaluator: error: --episodes must be at least 1", file=sys.stderr)
+        return 2
+    if args.keep_episodes < 0:
+        print("acs-evaluator: error: --keep-episodes must be at least 0", file=sys.stderr)
+        return 2
+    for flag, path in (("--json", args.json), ("--episodes-jsonl", args.episodes_jsonl)):
+        if path is not None and (problem := unwritable(path)) is not None:
+            print(f"acs-evaluator: error: {flag} {path}: {problem}", file=sys.stderr)
+            return 2
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    try:  # a signal while connecting ends the process at once: nothing to flush yet
+        client = Client(sim=args.sim, connect=args.connect, agent="evaluator",
+                        commands=False, observer=True, zenoh_options=zenoh_options(args))
+    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
+        print(f"acs-evaluator: error: {exc}", file=sys.stderr)
+        return 2
+    stop = stop_on_signals()
+    with client, episode_stream(args.episodes_jsonl) as stream:
+        say(READY_LINE)
+        book = evaluate(client, args.episodes, stop, args.idle_timeout,
+                        EpisodeLog(args.keep_episodes, stream))
+        info = client.info
+        account = (client.lost_frames, client.lost, client.before_join,
+                   client.rejected.as_dict())
+        runs = list(client.runs)
+    report = book.report(runs)
+    report.update(sim=args.sim, scenario=info.engine.scenario, agents=info.engine.n_agents,
+                  engine=info.engine.engine)
+    add_stream_account(report, *account)
+    stopped = stop_reason(book.episodes, args.episodes, stop.is_set())
+    mark_completeness(report, args.episodes, stopped, args.idle_timeout)
+    return finish(report, args)
+
+
+def finish(report: dict, args: argparse.Namespace) -> int:
+    """Write the report (before printing anything, so a dead stdout cannot lose it), print the
+    table, and return the exit status (:mod:`agents.evaluation.completeness`)."""
+    if not report["episodes"]:
+        say(f"acs-evaluator: error: no episode evaluated ({report['incomplete_reason']}); "
+            "no report written", sys.stderr)
+        return 1
+    if args.json is not None:
+        write_json_atomic(args.json, report)
+    label = args.label or f"{report['scenario']}, {report['agents']} agents"
+    say(runs_table(report, label))
+    if report.get("lost_frames"):
+        say(f"acs-evaluator: warning: {report['lost_frames']} frames were lost for good "
+            f"(ranges in the report); episodes cut by them are not counted", sys.stderr)
+    if not report["complete"]:
+        say(f"acs-evaluator: {'warning' if exit_status(report) == 0 else 'error'}: "
+            f"incomplete evaluation: {report['incomplete_reason']}", sys.stderr)
+    return exit_status(report)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

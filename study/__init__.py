@@ -1,0 +1,5 @@
+"""The research around the product: the paper's Table 1 reproduced (runs, records, shipping the
+best), ablations, checkpoints flown with other flight options, the TorchRL peers, in-process
+probes, episode pictures and the results page written from the records in ``results/``.
+Nothing at run time imports it; ``acs-results`` drives it.
+"""
