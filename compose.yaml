@@ -11,7 +11,7 @@
 # profiles, .env and ${VAR:-default} the same way (launch/compose.py). docs/deploy.md.
 # Every service talks to its server's Zenoh router over the compose network; multicast
 # scouting is off (Docker networks have none). ./runs holds checkpoints, reports, recordings.
-# Each server exits after ${ACS_IDLE_EXIT:-120} s without a client (acs-server --idle-exit),
+# Each server exits after ${ACS_IDLE_TIMEOUT:-120} s without a client (acs-server --idle-timeout),
 # so a lost launcher never leaves one running (docs/reliability.md).
 # One file for compose v2 and the Debian docker-compose 1.29: no top-level `name:` (1.29
 # refuses it); the project name is COMPOSE_PROJECT_NAME of .env. The image builds offline with
@@ -41,7 +41,7 @@ services:
     <<: *acs-service
     profiles: [main]
     command: ["acs-server", "--sim", "demo", "--scenario", "wargame", "--agents", "3",
-              "--idle-exit", "${ACS_IDLE_EXIT:-120}", "--listen", "tcp/0.0.0.0:7447"]
+              "--idle-timeout", "${ACS_IDLE_TIMEOUT:-120}", "--listen", "tcp/0.0.0.0:7447"]
     environment: {}
     ports:
       - "${ACS_HOST_PORT:-7447}:7447"
@@ -54,7 +54,7 @@ services:
     <<: *acs-service
     profiles: [main]
     command: ["acs-evaluator", "--sim", "demo", "--episodes", "20",
-              "--json", "runs/compose-eval.json"]
+              "--out", "runs/compose-eval.json"]
     depends_on:
       server:
         condition: service_healthy
@@ -62,7 +62,7 @@ services:
   visualiser:
     <<: *acs-service
     profiles: [main]
-    command: ["acs-viz", "--sim", "demo", "--save", "runs/compose.rrd"]
+    command: ["acs-viz", "--sim", "demo", "--out", "runs/compose.rrd"]
     depends_on:
       server:
         condition: service_healthy
@@ -85,7 +85,7 @@ services:
     profiles: [train]
     command: ["acs-server", "--sim", "train", "--scenario", "wargame", "--agents", "3",
               "--worlds", "${ACS_TRAIN_WORLDS:-16}", "--command-timeout", "30",
-              "--idle-exit", "${ACS_IDLE_EXIT:-120}", "--listen", "tcp/0.0.0.0:7447"]
+              "--idle-timeout", "${ACS_IDLE_TIMEOUT:-120}", "--listen", "tcp/0.0.0.0:7447"]
     environment: {}
     healthcheck:
       <<: *health
@@ -122,7 +122,7 @@ services:
     <<: *acs-service
     profiles: [eval]
     command: ["acs-server", "--sim", "eval", "--scenario", "wargame", "--agents", "3",
-              "--worlds", "8", "--seed", "12345", "--idle-exit", "${ACS_IDLE_EXIT:-120}",
+              "--worlds", "8", "--seed", "12345", "--idle-timeout", "${ACS_IDLE_TIMEOUT:-120}",
               "--listen", "tcp/0.0.0.0:7447"]
     environment: {}
     healthcheck:
@@ -134,7 +134,7 @@ services:
     <<: *acs-service
     profiles: [eval]
     command: ["acs-evaluator", "--sim", "eval", "--episodes", "${ACS_EVAL_EPISODES:-100}",
-              "--json", "runs/eval.json"]
+              "--out", "runs/eval.json"]
     environment:
       ACS_ZENOH_CONNECT: tcp/eval-server:7447
     depends_on:

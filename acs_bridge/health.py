@@ -18,11 +18,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="acs-health", description=__doc__.splitlines()[0])
     p.add_argument("--sim", default="default")
     add_server_endpoint_argument(p)
-    p.add_argument("--timeout", type=float, default=3.0)
+    p.add_argument("--connect-timeout", type=float, default=3.0,
+                   help="seconds to wait for the server to answer")
     args = p.parse_args(argv)
     try:
         with Client(sim=args.sim, connect=args.connect, agent="health",
-                    timeout_s=args.timeout, commands=False,
+                    timeout_s=args.connect_timeout, commands=False,
                     zenoh_options=zenoh_options(args)) as client:
             info = client.info
     except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:

@@ -187,7 +187,7 @@ class Host:
             if cfg.max_ticks is not None and self.steps >= cfg.max_ticks:
                 return
             if self._idle.expired():
-                log.warning("no client seen for %gs (--idle-exit); exiting", cfg.idle_exit_s)
+                log.warning("no client seen for %gs (--idle-timeout); exiting", cfg.idle_exit_s)
                 self.idle_exited = True
                 return
             if cfg.mode == "realtime":

@@ -1,4 +1,4 @@
-"""Idle exit: a server that has seen no client for a while stops (``acs-server --idle-exit``).
+"""Idle exit: a server that has seen no client for a while stops (``acs-server --idle-timeout``).
 
 A client is "seen" when it sends anything (a command, a query: ``info``, ``reset``,
 ``latest``) and for as long as one of the watched publishers (the server's ``frame`` and

@@ -14,13 +14,16 @@ apply its actions (``agents.pilots.external``), with no option of ours.
 ``--train`` needs no checkpoint: it waits for the trainer's first ``weights`` message and acts
 with the exploration std each message carries (and its ``pace_ticks``, docs/training.md).
 A learned agent always listens on ``acs/<sim>/weights`` and swaps in newer actor weights
-between ticks, without stopping; it logs ``weights version V in use`` each time. A learned
-policy trained with ``action_repeat`` M holds each command for M episode steps, in training
-and evaluation, one with ``shield_margin_m`` has its headings shielded from the radars
-(``agents.pilots.shield``), one with ``homing_m`` flies each UAV within that distance of
-its nearest unfound target straight at it (``agents.pilots.homing``); with
-``demo_worlds`` D, ``--train`` flies worlds 0..D-1 with the radar-aware planner
-(docs/training.md, Options for avoiding the radars).
+between ticks, without stopping; it logs ``weights version V in use`` each time.
+
+A learned policy flies with flight options (``agents.learn.flight``): by default those it
+was trained with (``--flight trained``), or the actor alone (``--flight actor``), with single
+options set by ``--shield``, ``--homing`` and ``--action-repeat``. With ``action_repeat`` M
+each command is held for M episode steps; with a shield margin its headings are shielded
+from the radars (``agents.pilots.shield``); with ``homing`` M each UAV within M metres of
+its nearest unfound target flies straight at it (``agents.pilots.homing``). It logs what
+flies at start. With the hyperparameter ``demo_worlds`` D, ``--train`` flies worlds
+0..D-1 with the radar-aware planner (docs/training.md, Options for avoiding the radars).
 
 The agent joins at the server's latest frame, then answers each new frame of every world
 with one command for all UAVs. When the server restarts (a new run), it answers the new
@@ -40,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 import threading
 import time
@@ -55,10 +59,7 @@ from acs_bridge.engine import EngineInfo
 from acs_bridge.events import EventKind
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame
-from acs_bridge.session import (
-    RouterUnreachableError,
-    add_server_endpoint_argument,
-)
+from acs_bridge.session import RouterUnreachableError
 from acs_bridge.zenoh_config import zenoh_options
 from agents.learn.checkpoint import CheckpointError
 from agents.pilots.decisions import FramePolicy
@@ -75,7 +76,21 @@ from apps.command_watch import (
     NonFiniteActionError,
     check_finite,
 )
+from apps.flight_flags import add_flight_arguments, resolve_flight
 from apps.weights_link import WeightsFeed
+from launch.cli import (
+    add_connect_timeout,
+    add_connection,
+    add_idle_timeout,
+    add_log_level,
+    add_sim,
+    command_parser,
+    idle_limit,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 
 log = logging.getLogger("acs.agent")
 
@@ -102,30 +117,31 @@ POLICIES: dict[str, Callable[[EngineInfo], FramePolicy]] = {
 
 
 @dataclass
-class Limits:
+class StopConditions:
     """When :func:`fly` stops."""
 
     episodes: int | None = None
     """Finished episodes (over all worlds)."""
     max_ticks: int | None = None
     """Answered ticks."""
-    idle_timeout_s: float = 30.0
-    """Seconds without a frame."""
+    idle_timeout_s: float | None = 60.0
+    """Seconds without a frame (None: never)."""
     max_refusals: int = MAX_REFUSALS
     """Refused commands in a row after which flying fails (:class:`CommandWatch`)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-agent``."""
-    p = argparse.ArgumentParser(prog="acs-agent", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = command_parser("acs-agent", __doc__)
     p.add_argument("checkpoint", nargs="?", type=Path, default=None,
                    help="checkpoint whose actors fly, or an exported actor (.ts) "
                    "(default: the scripted --policy)")
-    p.add_argument("--sim", default="default", help="simulation id to fly")
-    add_server_endpoint_argument(p)
+    add_sim(p, "the simulation to fly")
+    add_connection(p)
+    add_connect_timeout(p)
     p.add_argument("--agent", default="agent", help="this agent's name (in errors and keys)")
-    p.add_argument("--policy", choices=sorted(POLICIES), default="greedy")
+    p.add_argument("--policy", choices=sorted(POLICIES), default="greedy",
+                   help="scripted policy flown without a CHECKPOINT")
     p.add_argument("--shipped", action="store_true",
                    help="fly the trained policy shipped for the server's scenario and agent "
                    "count (policies/best.json) instead of a CHECKPOINT")
@@ -134,18 +150,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clamp-speed", action="store_true",
                    help="fly a checkpoint trained for another speed range: its speeds as it "
                    "learned them, clipped into the engine's range (e.g. on --engine jsbsim)")
-    p.add_argument("--noise", type=float, default=0.0,
+    p.add_argument("--noise", type=non_negative_float, default=0.0,
                    help="Gaussian exploration std (learned policies, not with --train)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the exploration noise")
-    p.add_argument("--weights-timeout", type=float, default=60.0,
+    p.add_argument("--seed", type=non_negative_int, default=0,
+                   help="seed of the exploration noise")
+    p.add_argument("--weights-timeout", type=positive_float, default=60.0, metavar="SECONDS",
                    help="--train: seconds to wait for the trainer's first weights")
-    p.add_argument("--episodes", type=int, default=None, help="exit after this many episodes")
-    p.add_argument("--max-ticks", type=int, default=None, help="exit after this many ticks")
-    p.add_argument("--idle-timeout", type=float, default=30.0,
-                   help="exit when no frame arrives for this many seconds")
-    p.add_argument("--max-refusals", type=int, default=MAX_REFUSALS,
+    p.add_argument("--episodes", type=positive_int, default=None,
+                   help="exit after this many episodes")
+    p.add_argument("--max-ticks", type=positive_int, default=None,
+                   help="exit after this many ticks")
+    add_idle_timeout(p, 60.0, "no frame has come")
+    p.add_argument("--max-refusals", type=positive_int, default=MAX_REFUSALS,
                    help="exit 1 after this many commands in a row refused by the server")
-    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING"))
+    add_flight_arguments(p)
+    add_log_level(p)
     return p
 
 
@@ -230,7 +249,7 @@ def _forget(policy: FramePolicy) -> None:
 
 
 def fly(client: Client, policy: FramePolicy, stop: threading.Event,
-        limits: Limits, follower: WeightsFollower | None = None) -> tuple[int, int]:
+        limits: StopConditions, follower: WeightsFollower | None = None) -> tuple[int, int]:
     """Answer frames until a limit is reached; return (ticks answered, episodes finished).
 
     A frame of a new run (the server restarted) resets the policy's state before it is
@@ -272,11 +291,12 @@ def fly(client: Client, policy: FramePolicy, stop: threading.Event,
     return answered, finished
 
 
-def _next_frame(client: Client, stop: threading.Event, timeout_s: float,
+def _next_frame(client: Client, stop: threading.Event, timeout_s: float | None,
                 watch: CommandWatch) -> Frame | None:
     """The next frame, waiting in short slices so that a stop request is seen quickly and
-    refusals of the last command are handled (:class:`CommandWatch`) while waiting."""
-    deadline = time.monotonic() + timeout_s
+    refusals of the last command are handled (:class:`CommandWatch`) while waiting; None
+    after ``timeout_s`` (never with None)."""
+    deadline = math.inf if timeout_s is None else time.monotonic() + timeout_s
     while not stop.is_set():
         watch.poll()
         frame = client.next_frame(timeout_s=max(0.0, min(0.05, deadline - time.monotonic())))
@@ -332,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     try:  # a signal while connecting ends the process at once: nothing to flush yet
         client = Client(sim=args.sim, connect=args.connect, agent=args.agent,
-                        zenoh_options=zenoh_options(args))
+                        timeout_s=args.connect_timeout, zenoh_options=zenoh_options(args))
     except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
         print(f"acs-agent: error: {exc}", file=sys.stderr)
         return 2
@@ -341,12 +361,14 @@ def main(argv: list[str] | None = None) -> int:
         feed = WeightsFeed(client.session, args.sim)
         try:
             policy = make_policy(args, client, feed)
-            limits = Limits(args.episodes, args.max_ticks, args.idle_timeout,
-                            args.max_refusals)
+            limits = StopConditions(args.episodes, args.max_ticks,
+                                    idle_limit(args.idle_timeout), args.max_refusals)
             follower = None
             if isinstance(policy, LearnedPolicy):
                 follower = WeightsFollower(policy, feed, stop, args.train)
-                policy = with_options(policy, client.info.engine, args.train)
+                flight = resolve_flight(args, policy.flight)
+                log.info("flying %s", flight.describe())
+                policy = with_options(policy, client.info.engine, args.train, flight)
             ticks, episodes = fly(client, policy, stop, limits, follower)
         except (CheckpointError, ValueError) as exc:
             print(f"acs-agent: error: {exc}", file=sys.stderr)
@@ -361,6 +383,13 @@ def main(argv: list[str] | None = None) -> int:
             feed.close()
     log.info("answered %d ticks, saw %d episodes end", ticks, episodes)
     return 0
+
+
+EXIT_CODES = {0: "flew until a limit, a signal or an idle server",
+              1: "flying failed: --max-refusals commands in a row refused, or a NaN or "
+                 "infinite action",
+              2: "could not start: bad flags, no server, an unusable checkpoint or policy"}
+"""What each exit status of ``acs-agent`` means."""
 
 
 if __name__ == "__main__":

@@ -1,9 +1,9 @@
 """``acs-bench``: the gateway's throughput and latency, side by side with its baselines.
 
-    acs-bench --json bench.json            # full run: 3 s per measurement, K = 1024
-    acs-bench --quick --json /tmp/q.json   # tiny sizes and durations (the test suite's run)
-    acs-bench --scaling --json bench.json  # also bench.scaling_bench's K x N grid (minutes)
-    acs-bench --cpus same --json b.json    # both ends of each Zenoh run on one CPU
+    acs-bench --out bench.json            # full run: 3 s per measurement, K = 1024
+    acs-bench --quick --out /tmp/q.json   # tiny sizes and durations (the test suite's run)
+    acs-bench --scaling --out bench.json  # also bench.scaling_bench's K x N grid (minutes)
+    acs-bench --cpus same --out b.json    # both ends of each Zenoh run on one CPU
 
 Measured in one run: a bare Zenoh ping-pong of a frame-sized payload between two processes,
 lockstep over Zenoh with one world, K batched worlds over Zenoh, the same K in process (with and
@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -34,6 +33,7 @@ from bench.phases import tick_phases
 from bench.placement import PLACEMENTS
 from bench.timing import Timed
 from launch.atomic import write_json_atomic
+from launch.cli import add_out, command_parser, int_within, positive_float
 
 FULL = {"seconds": 3.0, "worlds": 1024}
 """Defaults of a full run."""
@@ -49,42 +49,23 @@ FORMAT = 2
 ``packages``, the machine's CPU model)."""
 
 
-def positive_float(text: str) -> float:
-    """argparse type: a finite number above 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text}")
-    return value
-
-
-def world_count(text: str) -> int:
-    """argparse type: a world count within [1, 65536]."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 1 <= value <= 65536:
-        raise argparse.ArgumentTypeError(f"must be within [1, 65536], got {value}")
-    return value
+WORLD_COUNT = int_within(1, 65536)
+"""argparse type of ``--worlds``: a world count within [1, 65536]."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-bench``."""
-    p = argparse.ArgumentParser(prog="acs-bench", description=__doc__.splitlines()[0])
+    p = command_parser("acs-bench", __doc__)
     p.add_argument("--quick", action="store_true",
                    help=f"tiny run: {QUICK['worlds']} worlds, {QUICK['seconds']} s per "
                    "measurement (the trainer's warm-up still fills 2048 transitions)")
     p.add_argument("--seconds", type=positive_float, default=None,
                    help=f"timed seconds per measurement (default {FULL['seconds']}, "
                    f"--quick {QUICK['seconds']})")
-    p.add_argument("--worlds", type=world_count, default=None,
+    p.add_argument("--worlds", type=WORLD_COUNT, default=None,
                    help=f"K for the batched, in-process and VMAS runs (default "
                    f"{FULL['worlds']}, --quick {QUICK['worlds']})")
-    p.add_argument("--json", type=Path, default=None, metavar="PATH",
-                   help="write the figures to PATH as JSON (atomically)")
+    add_out(p, "the figures as JSON (atomically)")
     p.add_argument("--allow-missing", action="store_true",
                    help="an anchor that cannot run (bare ping-pong, mpe2, VMAS) is reported as "
                    "MISSING with its reason instead of failing the run (exit 3)")
@@ -111,12 +92,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args.worlds = args.worlds or defaults["worlds"]
     args.scaling = args.scaling or args.scaling_plot is not None
     scaling_bench.check_output(parser, "--scaling-plot", args.scaling_plot)
-    if args.json is not None:
-        parent = args.json.parent if str(args.json.parent) else Path(".")
-        if args.json.is_dir():
-            parser.error(f"--json {args.json} is a directory, not a file path")
+    if args.out is not None:
+        parent = args.out.parent if str(args.out.parent) else Path(".")
+        if args.out.is_dir():
+            parser.error(f"--out {args.out} is a directory, not a file path")
         if not parent.is_dir():
-            parser.error(f"--json {args.json}: folder {parent} does not exist")
+            parser.error(f"--out {args.out}: folder {parent} does not exist")
     return args
 
 
@@ -304,14 +285,20 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     run = measure_all(args)
     doc = report(args, run)
-    if args.json is not None:
-        write_json_atomic(args.json, doc)  # first, so that a closed stdout cannot lose the figures
+    if args.out is not None:
+        write_json_atomic(args.out, doc)  # first, so that a closed stdout cannot lose the figures
     print_table(doc)
     if "scaling" in doc:
         print("\n" + scaling_report.format_report(doc["scaling"], scaling_bench.PHASES))
     for line in verdict.complaints(run.missing, args.allow_missing):
         print(line, file=sys.stderr)
     return doc["exit_status"]
+
+
+EXIT_CODES = {0: "every figure measured (PASS or MISS against its target)",
+              2: "bad flags",
+              3: "an anchor could not run (without --allow-missing)"}
+"""What each exit status of ``acs-bench`` means."""
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
     acs-demo --episodes 5 --scenario wargame --agents 3
 
 Starts each as its own process talking over Zenoh on loopback: the ACS-like server, the
-evaluator (``acs-evaluator``), the Rerun recorder (``acs-viz --save``) and the agent
+evaluator (``acs-evaluator``), the Rerun recorder (``acs-viz --out``) and the agent
 (``acs-agent`` flying the trained policy shipped for the scenario and agent count, the one
 ``policies/best.json`` names; ``--policy greedy`` flies the scripted baseline and
 ``--policy planner`` the radar-aware planner, and a scenario with no shipped policy falls
@@ -23,14 +23,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-from acs_bridge.session import free_loopback_endpoint
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from agents.pilots.shipped import shipped_policy
-from apps.evaluator import READY_LINE
-from apps.viz import READY_LINE as VIZ_READY_LINE
+from apps.flight_flags import add_flight_arguments, flight_argv
+from launch.cli import add_out, command_parser, non_negative_int, positive_int
 from launch.output import say
-from launch.procs import module, start, stop_all, wait_for_line
-from launch.watch import SERVER_IDLE_EXIT_S, failed_exits, wait_for
+from launch.stack import AGENT, EVALUATOR, VISUALISER, ServerSpec, Stack
+from launch.watch import failed_exits
 
 SIM = "demo"
 INTERRUPTED = "interrupted"
@@ -39,19 +38,21 @@ INTERRUPTED = "interrupted"
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-demo``."""
-    p = argparse.ArgumentParser(prog="acs-demo", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--scenario", default="wargame")
-    p.add_argument("--agents", type=int, default=3)
-    p.add_argument("--episodes", type=int, default=5)
-    p.add_argument("--worlds", type=int, default=1, help="K batched worlds of the server")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=Path("runs"))
-    p.add_argument("--no-record", action="store_true", help="do not write a Rerun recording")
+    p = command_parser("acs-demo", __doc__)
+    p.add_argument("--scenario", default="wargame", help="built-in name or TOML file")
+    p.add_argument("--agents", type=positive_int, default=3, help="UAVs per world")
+    p.add_argument("--episodes", type=positive_int, default=5, help="episodes to fly")
+    p.add_argument("--worlds", type=positive_int, default=1, help="K batched worlds of the server")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the layouts")
+    add_out(p, "the report (demo-eval.json) and the recording (demo.rrd): a folder",
+            Path("runs"))
+    p.add_argument("--record", action=argparse.BooleanOptionalAction, default=True,
+                   help="write a Rerun recording")
     p.add_argument("--policy", default=None,
                    help="checkpoint (or exported actor, .ts) to fly, or a scripted policy: "
                    "'greedy' or 'planner' (default: the shipped policy of the scenario and "
                    "agent count)")
+    add_flight_arguments(p)
     add_zenoh_arguments(p)   # given to every child process
     return p
 
@@ -77,46 +78,34 @@ def agent_arguments(policy: str | None, scenario: str, agents: int) -> list[str]
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-demo``."""
     args = build_parser().parse_args(argv)
-    if args.episodes < 1 or args.agents < 1 or args.worlds < 1:
-        print("acs-demo: error: --episodes, --agents and --worlds must be at least 1",
-              file=sys.stderr)
-        return 2
     if args.policy not in (None, *SCRIPTED) and not Path(args.policy).exists():
         print(f"acs-demo: error: no checkpoint {args.policy}", file=sys.stderr)
         return 2
     policy = agent_arguments(args.policy, args.scenario, args.agents)
-    endpoint = free_loopback_endpoint()
-    zenoh_args = zenoh_options(args).argv()
-    common = ["--sim", SIM, "--connect", endpoint, *zenoh_args]
+    if policy and policy[0] != "--policy":
+        policy += flight_argv(args)
+    options = zenoh_options(args)
     args.out.mkdir(parents=True, exist_ok=True)
     report, recording = args.out / "demo-eval.json", args.out / "demo.rrd"
-    procs: dict[str, subprocess.Popen] = {}
+    stack = Stack(SIM, options.argv(), zenoh_options=options)
     failure = None
-    try:
-        procs["server"] = start(module(
-            "apps.server", "--listen", endpoint, "--sim", SIM, "--scenario", args.scenario,
-            "--agents", str(args.agents), "--worlds", str(args.worlds), "--seed", str(args.seed),
-            "--idle-exit", str(SERVER_IDLE_EXIT_S), "--log-level", "WARNING", *zenoh_args))
-        evaluator = procs["evaluator"] = start(module(
-            "apps.evaluator", *common, "--episodes", str(args.episodes), "--json",
-            str(report), "--log-level", "INFO"), stdout=subprocess.PIPE, text=True)
-        wait_for_line(evaluator, READY_LINE, timeout_s=60)
-        if not args.no_record:
-            viz = procs["visualiser"] = start(
-                module("apps.viz", *common, "--save", str(recording)),
-                stdout=subprocess.PIPE, text=True)
-            wait_for_line(viz, VIZ_READY_LINE, timeout_s=60)
-        procs["agent"] = start(module("apps.agent", *policy, *common,
-                                      "--log-level", "WARNING"))
-        wait_for(procs, "evaluator")
-        say(evaluator.stdout.read().rstrip("\n"))
-    except KeyboardInterrupt:
-        failure = INTERRUPTED
-    except (RuntimeError, TimeoutError) as exc:
-        failure = str(exc)
-    finally:
-        stop_all(list(procs.values()))
-    return conclude(failure, procs, report, None if args.no_record else recording)
+    with stack:
+        try:
+            stack.start_server(ServerSpec(args.scenario, args.agents, args.worlds, args.seed))
+            evaluator = stack.start_client("evaluator", EVALUATOR, "--episodes",
+                                           str(args.episodes), "--out", str(report),
+                                           "--log-level", "INFO", ready=True)
+            if args.record:
+                stack.start_client("visualiser", VISUALISER, "--out", str(recording),
+                                   ready=True)
+            stack.start_client("agent", AGENT, *policy, "--log-level", "WARNING")
+            stack.wait("evaluator")
+            say(evaluator.stdout.read().rstrip("\n"))
+        except KeyboardInterrupt:
+            failure = INTERRUPTED
+        except (RuntimeError, TimeoutError) as exc:
+            failure = str(exc)
+    return conclude(failure, stack.procs, report, recording if args.record else None)
 
 
 def conclude(failure: str | None, procs: dict[str, subprocess.Popen], report: Path,
@@ -136,6 +125,13 @@ def conclude(failure: str | None, procs: dict[str, subprocess.Popen], report: Pa
     if failure == INTERRUPTED:
         return 130
     return 1 if failure is not None or not report.exists() else 0
+
+
+EXIT_CODES = {0: "every child ended well and the report is written",
+              1: "a child failed; everything was stopped (the child is named)",
+              2: "bad flags or no such checkpoint",
+              130: "interrupted (Ctrl-C)"}
+"""What each exit status of ``acs-demo`` means."""
 
 
 if __name__ == "__main__":

@@ -32,11 +32,24 @@ from acs_bridge.errors import IncompatibleRunError
 from acs_bridge.geodesy import LocalFrame
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame
-from acs_bridge.session import RouterUnreachableError, add_server_endpoint_argument
+from acs_bridge.session import RouterUnreachableError
 from acs_bridge.zenoh_config import zenoh_options
 from agents.dis.entities import entity_table
 from agents.dis.kinematics import world_state
 from agents.dis.udp import DEFAULT_ADDRESS, DEFAULT_PORT, DisSendError, UdpSender
+from launch.cli import (
+    add_connect_timeout,
+    add_connection,
+    add_idle_timeout,
+    add_log_level,
+    add_sim,
+    command_parser,
+    int_within,
+    non_negative_float,
+    non_negative_int,
+    port,
+    positive_int,
+)
 from launch.output import say
 
 if TYPE_CHECKING:  # imported when run: a missing opendis is then a clear error, not a trace
@@ -52,33 +65,32 @@ POLL_S = 0.2
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-dis``."""
-    p = argparse.ArgumentParser(prog="acs-dis", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--sim", default=os.environ.get("ACS_SIM", "default"),
-                   help="simulation id to publish (env ACS_SIM)")
-    add_server_endpoint_argument(p)
-    p.add_argument("--world", type=int, default=0, help="which of the K batched worlds to send")
+    p = command_parser("acs-dis", __doc__)
+    add_sim(p, "the simulation to publish")
+    add_connection(p)
+    add_connect_timeout(p)
+    p.add_argument("--world", type=non_negative_int, default=0,
+                   help="which of the K batched worlds to send")
     p.add_argument("--address", default=DEFAULT_ADDRESS,
                    help="where the PDUs go: a host, an IP, a broadcast or multicast address")
-    p.add_argument("--port", type=int, default=DEFAULT_PORT, help="UDP port")
+    p.add_argument("--port", type=port, default=DEFAULT_PORT, help="UDP port")
     p.add_argument("--broadcast", action="store_true",
                    help="allow a broadcast --address (sets SO_BROADCAST)")
-    p.add_argument("--ttl", type=int, default=1, help="multicast time-to-live (hops)")
-    p.add_argument("--exercise", type=int, default=1, help="DIS exercise id, 1..255")
-    p.add_argument("--site", type=int, default=1, help="DIS site number of every entity id")
-    p.add_argument("--application", type=int, default=1,
+    p.add_argument("--ttl", type=int_within(0, 255), default=1,
+                   help="multicast time-to-live (hops)")
+    p.add_argument("--exercise", type=int_within(1, 255), default=1, help="DIS exercise id")
+    p.add_argument("--site", type=int_within(0, 65535), default=1,
+                   help="DIS site number of every entity id")
+    p.add_argument("--application", type=int_within(0, 65535), default=1,
                    help="DIS application number of every entity id")
-    p.add_argument("--max-ticks", type=int, default=None,
-                   help="exit after sending this many ticks (default: run until stopped)")
-    p.add_argument("--idle-timeout", type=float, default=None,
-                   help="exit when no frame arrives for this many seconds (default: never)")
-    p.add_argument("--progress-every", type=float, default=10.0,
-                   help="seconds between progress lines on stderr (0: none)")
-    p.add_argument("--nice", type=int, default=10,
+    p.add_argument("--max-ticks", type=positive_int, default=None,
+                   help="exit after sending this many ticks")
+    add_idle_timeout(p, 60.0, "no frame has come")
+    p.add_argument("--progress-every", type=non_negative_float, default=10.0,
+                   metavar="SECONDS", help="seconds between progress lines on stderr (0: none)")
+    p.add_argument("--nice", type=int_within(0, 19), default=10,
                    help="lower this process's CPU priority by this much (0: leave it)")
-    p.add_argument("--timeout", type=float, default=30.0,
-                   help="seconds to wait for the server to answer")
-    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING"))
+    add_log_level(p)
     return p
 
 
@@ -144,7 +156,7 @@ def follow(publisher: Publisher, client: Client, stop: threading.Event,
             publisher.publish(frame)
             if args.max_ticks is not None and publisher.stats.ticks >= args.max_ticks:
                 return
-        elif args.idle_timeout is not None and now - last_frame >= args.idle_timeout:
+        elif args.idle_timeout > 0 and now - last_frame >= args.idle_timeout:
             log.info("no frame for %gs: stopping", args.idle_timeout)
             return
         if args.progress_every and now - last_progress >= args.progress_every:
@@ -163,9 +175,9 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
         say(f"acs-dis: error: {exc}", sys.stderr)
         return 1 if isinstance(exc, DisSendError) else 2
     try:
-        client = Client(sim=args.sim, connect=args.connect, agent="dis", timeout_s=args.timeout,
-                        commands=False, zenoh_options=zenoh_options(args), observer=True,
-                        join="latest")
+        client = Client(sim=args.sim, connect=args.connect, agent="dis",
+                        timeout_s=args.connect_timeout, commands=False,
+                        zenoh_options=zenoh_options(args), observer=True, join="latest")
     except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
         sender.close()
         say(f"acs-dis: error: {exc}", sys.stderr)
@@ -203,6 +215,12 @@ def main(argv: list[str] | None = None) -> int:
         os.nice(args.nice)  # before any thread starts, so Zenoh's inherit it
     stop = stop_on_signals()
     return run(args, stop)
+
+
+EXIT_CODES = {0: "published until --max-ticks, a signal or an idle server",
+              1: "sending failed (the UDP socket refused a PDU) or the run changed",
+              2: "could not start: bad flags, no server, no such --world, an unusable address"}
+"""What each exit status of ``acs-dis`` means."""
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """``acs-evaluator``: a subscriber that reports episode metrics of a running simulation.
 
-    acs-evaluator --sim default --episodes 100 --json runs/eval.json
+    acs-evaluator --sim default --episodes 100 --out runs/eval.json
 
 It only listens to frames, so it can watch any agent fly any engine. It is an observer
 (:class:`~acs_bridge.client.Client` with ``observer=True``): it follows the lossy ``monitor``
@@ -11,7 +11,7 @@ could not be recovered is reported
 (``lost_frames``). A server restart closes the episodes in progress as interrupted (never
 counted) and the report keeps runs apart (``runs``; one table row per run).
 It prints a line per finished episode, and at the end (episodes reached, Ctrl-C, SIGTERM or
-an idle server) the totals as a Markdown table; ``--json`` writes the report atomically,
+an idle server) the totals as a Markdown table; ``--out`` writes the report atomically,
 before anything is printed (a launcher gone from the other end of stdout cannot lose it).
 
 Its memory is bounded however long it runs (:mod:`agents.evaluation.episode_log`): the totals
@@ -43,27 +43,37 @@ from typing import TextIO
 
 from acs_bridge.client import Client, GatewayTimeoutError, IncompatibleRunError
 from acs_bridge.lifecycle import stop_on_signals
-from acs_bridge.session import (
-    RouterUnreachableError,
-    add_server_endpoint_argument,
-)
+from acs_bridge.session import RouterUnreachableError
 from acs_bridge.zenoh_config import zenoh_options
 from agents.evaluation.completeness import exit_status, mark_completeness, stop_reason
 from agents.evaluation.episode_log import DEFAULT_KEPT_EPISODES, EpisodeLog
 from agents.evaluation.metrics import EpisodeTracker
 from agents.evaluation.runs import add_stream_account, runs_table
 from launch.atomic import partial_path, replace_atomic, write_json_atomic
+from launch.cli import (
+    add_connect_timeout,
+    add_connection,
+    add_idle_timeout,
+    add_log_level,
+    add_out,
+    add_sim,
+    command_parser,
+    idle_limit,
+    non_negative_int,
+    positive_int,
+)
 from launch.heap import HeapRelease
 from launch.output import say
+from launch.stack import EVALUATOR, READY_LINES
 
 log = logging.getLogger("acs.evaluator")
 
-READY_LINE = "evaluator: listening"
+READY_LINE = READY_LINES[EVALUATOR]
 """Printed on stdout once subscribed, so launchers can start the agent after it."""
 
 
 def evaluate(client: Client, episodes: int | None, stop: threading.Event,
-             idle_timeout_s: float, book: EpisodeLog | None = None) -> EpisodeLog:
+             idle_timeout_s: float | None, book: EpisodeLog | None = None) -> EpisodeLog:
     """Collect episodes from the frame stream into ``book`` (a new :class:`EpisodeLog` if
     None) until a limit, a stop, or silence; return it."""
     book = EpisodeLog() if book is None else book
@@ -78,7 +88,7 @@ def evaluate(client: Client, episodes: int | None, stop: threading.Event,
             log.error("%s", exc)
             break
         if frame is None:
-            if time.monotonic() - last_frame >= idle_timeout_s:
+            if idle_timeout_s is not None and time.monotonic() - last_frame >= idle_timeout_s:
                 log.info("no frame for %.0fs; stopping", idle_timeout_s)
                 break
             continue
@@ -108,22 +118,21 @@ def episode_stream(path: Path | None) -> Iterator[TextIO | None]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-evaluator``."""
-    p = argparse.ArgumentParser(prog="acs-evaluator", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--sim", default="default", help="simulation id to watch")
-    add_server_endpoint_argument(p)
-    p.add_argument("--episodes", type=int, default=None,
+    p = command_parser("acs-evaluator", __doc__)
+    add_sim(p, "the simulation to watch")
+    add_connection(p)
+    add_connect_timeout(p)
+    p.add_argument("--episodes", type=positive_int, default=None,
                    help="stop after this many finished episodes")
-    p.add_argument("--json", type=Path, default=None, help="write the report here")
-    p.add_argument("--keep-episodes", type=int, default=DEFAULT_KEPT_EPISODES,
+    add_out(p, "the JSON report")
+    p.add_argument("--keep-episodes", type=non_negative_int, default=DEFAULT_KEPT_EPISODES,
                    help="finished episodes listed in the report's per_episode (the totals "
                    "count every one; per_episode_left_out counts those not listed)")
     p.add_argument("--episodes-jsonl", type=Path, default=None, metavar="FILE",
                    help="also write every finished episode to FILE, one JSON line each")
     p.add_argument("--label", default=None, help="row label of the Markdown table")
-    p.add_argument("--idle-timeout", type=float, default=60.0,
-                   help="stop when no frame arrives for this many seconds")
-    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING"))
+    add_idle_timeout(p, 60.0, "no frame has come")
+    add_log_level(p)
     return p
 
 
@@ -145,27 +154,22 @@ def unwritable(path: Path) -> str | None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-evaluator``."""
     args = build_parser().parse_args(argv)
-    if args.episodes is not None and args.episodes < 1:
-        print("acs-evaluator: error: --episodes must be at least 1", file=sys.stderr)
-        return 2
-    if args.keep_episodes < 0:
-        print("acs-evaluator: error: --keep-episodes must be at least 0", file=sys.stderr)
-        return 2
-    for flag, path in (("--json", args.json), ("--episodes-jsonl", args.episodes_jsonl)):
+    for flag, path in (("--out", args.out), ("--episodes-jsonl", args.episodes_jsonl)):
         if path is not None and (problem := unwritable(path)) is not None:
             print(f"acs-evaluator: error: {flag} {path}: {problem}", file=sys.stderr)
             return 2
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     try:  # a signal while connecting ends the process at once: nothing to flush yet
         client = Client(sim=args.sim, connect=args.connect, agent="evaluator",
-                        commands=False, observer=True, zenoh_options=zenoh_options(args))
+                        timeout_s=args.connect_timeout, commands=False, observer=True,
+                        zenoh_options=zenoh_options(args))
     except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
         print(f"acs-evaluator: error: {exc}", file=sys.stderr)
         return 2
     stop = stop_on_signals()
     with client, episode_stream(args.episodes_jsonl) as stream:
         say(READY_LINE)
-        book = evaluate(client, args.episodes, stop, args.idle_timeout,
+        book = evaluate(client, args.episodes, stop, idle_limit(args.idle_timeout),
                         EpisodeLog(args.keep_episodes, stream))
         info = client.info
         account = (client.lost_frames, client.lost, client.before_join,
@@ -187,8 +191,8 @@ def finish(report: dict, args: argparse.Namespace) -> int:
         say(f"acs-evaluator: error: no episode evaluated ({report['incomplete_reason']}); "
             "no report written", sys.stderr)
         return 1
-    if args.json is not None:
-        write_json_atomic(args.json, report)
+    if args.out is not None:
+        write_json_atomic(args.out, report)
     label = args.label or f"{report['scenario']}, {report['agents']} agents"
     say(runs_table(report, label))
     if report.get("lost_frames"):
@@ -198,6 +202,12 @@ def finish(report: dict, args: argparse.Namespace) -> int:
         say(f"acs-evaluator: {'warning' if exit_status(report) == 0 else 'error'}: "
             f"incomplete evaluation: {report['incomplete_reason']}", sys.stderr)
     return exit_status(report)
+
+
+EXIT_CODES = {0: "the episodes asked for were evaluated, or a signal stopped it after one",
+              1: "no episode finished, or fewer than --episodes before the frames stopped",
+              2: "could not start: bad flags, an unwritable --out, no server"}
+"""What each exit status of ``acs-evaluator`` means."""
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from agents.viz.analytics import disable_rerun_analytics
 from agents.viz.readback import read_recording, summary
+from launch.cli import command_parser
 
 RUN_RERUN_CLI = "import sys; from rerun_cli.__main__ import main; sys.exit(main())"
 """Runs the wheel's ``rerun`` binary and exits with its status (``python -m rerun_cli`` of
@@ -33,7 +34,7 @@ def rerun_command(*args: str) -> list[str]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-replay``."""
-    p = argparse.ArgumentParser(prog="acs-replay", description=__doc__.splitlines()[0])
+    p = command_parser("acs-replay", __doc__)
     p.add_argument("recording", type=Path, help="an .rrd file written by acs-viz")
     action = p.add_mutually_exclusive_group()
     action.add_argument("--verify", action="store_true",
@@ -60,6 +61,12 @@ def main(argv: list[str] | None = None) -> int:
         return subprocess.call(rerun_command("rrd", "verify", "--check-footers", "false",
                                              str(args.recording)))
     return subprocess.call(rerun_command(str(args.recording)))
+
+
+EXIT_CODES = {0: "the viewer closed, the summary was printed, or the file verified",
+              1: "--verify: the file is not a valid recording (rerun's status)",
+              2: "bad flags or no such file"}
+"""What each exit status of ``acs-replay`` means."""
 
 
 if __name__ == "__main__":

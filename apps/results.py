@@ -4,9 +4,9 @@
     acs-results --render-only   # rewrite docs/results.md and its plots from results/
                                 # (the episode picture is redrawn only after shipping)
     acs-results --only wargame3-mardpg-s0 --minutes 30
-    acs-results --ablation      # issue 13: the ablation rows and the best variant's full runs
-    acs-results --peers         # issue 13: TorchRL's MAPPO and MADDPG (the peers extra)
-    acs-results --flown         # issue 13: trained checkpoints flown behind another shield
+    acs-results --ablation      # the ablation rows and the best variant's full runs
+    acs-results --peers         # TorchRL's MAPPO and MADDPG (the peers extra)
+    acs-results --flown         # trained checkpoints flown with other flight options
 
 Runs already recorded in ``results/`` are skipped, so an interrupted reproduction continues
 where it stopped (delete ``results/<run>/`` to redo one). A full reproduction with the
@@ -27,6 +27,7 @@ from typing import Any
 from tqdm import tqdm
 
 from agents.pilots.shipped import best_group
+from launch.cli import command_parser, positive_float, positive_int
 from study import episode_pictures
 from study.ablation import ablation_runs
 from study.flown import FlownRun, execute_flown, flown_runs
@@ -45,125 +46,40 @@ from study.reproduce import (
 )
 from study.results_doc import episodes_figure, render
 
-INTRO = """\
-# Results: the paper's Table 1 on our gateway
-
-Written by `acs-results` (`apps/results.py`) from the run records in `results/`; rerun
-`acs-results --render-only` to rebuild this page and its plots, or `acs-results` to redo the
-missing runs first. Every run trained through the real gateway (server, agent and trainer as
-separate processes over Zenoh, `acs-train`) on the 2-core development machine, with the
-wall-clock budget shown, and was evaluated by `acs-eval` over 1000 episodes (32 worlds, layout
-seed 12345, no exploration noise). Intervals are 95% normal intervals over episodes; the
-"mean of seeds" rows give the mean of the seed means and a 95% interval over seeds. The
-paper reports single numbers with no interval or seed count. Training time is the
-wall-clock of `acs-train`, start-up included; runs trained two at a time (each trainer keeps
-one core busy), and other work shared the machine, so it is an upper bound on what the same
-run needs on a quiet machine. A "continues" run resumed another's final checkpoint (replay
-buffer refilled) and its time includes the run it continues.
-
-Rewards include our progress and boundary terms (docs/scenarios.md, Reward); the metrics
-below do not depend on the reward. The best checkpoint of each algorithm and scenario is
-shipped in `policies/` (`policies/<scenario><N>-<algo>/policy.pt`, with `origin.json` naming
-its run); `policies/best.json` names the best of each task, which `acs-demo` and
-`acs-agent --shipped` fly.
-"""
-
-
-READING = """\
-## Reading these numbers
-
-- **Where the recurrent actor does not help.** Our observation is Markov (every UAV sees its
-  own state, the other UAVs, the radars, the targets and which targets are found;
-  docs/scenarios.md), so an LSTM has nothing to remember that the input does not already
-  hold. Per update, fast-MARDPG and MADDPG learn alike early on; but a fast-MARDPG update
-  (LSTM forward and backward over 32 windows of 8 + 4 steps, for each of 3 actors) costs
-  about 2.7 times a MADDPG update on this CPU (docs/training.md, Second round), so within the
-  same wall-clock it gets a third to a fifth of the updates (see `updates` in
-  `results/<run>/progress.jsonl`: 11k against 55k in 12 minutes for seed 2), and MADDPG
-  only takes off after 7k-15k updates. It is slower per update later on too: the seed
-  continued to 30 minutes (26k updates) trains at about 1.9 arrivals with exploration noise,
-  where MADDPG was at 2.8 after 21k, and its deterministic evaluation is worse than its noisy
-  training episodes (1.19 arrivals), which suggests the noise-free recurrent policy gets stuck
-  where the noise shakes it loose.
-- **Where memory should matter: `wargame_po`.** With radars seen only within 3 km (masked
-  otherwise, targets known; docs/scenarios.md), MADDPG and fast-MARDPG were trained side by
-  side for 30 minutes each (seeds 0, 1 and 2, 16 Dec): MADDPG 94.6k-108k updates, 8.9-11.3 %
-  success, 429-469 steps, 2.74-2.79 arrivals; fast-MARDPG 19.3k-27.3k updates (4-5 times
-  fewer), 1.0-3.4 %, 840-960 steps, 1.30-1.85 arrivals. So within the same wall clock MADDPG
-  wins on the partially observed task as on the full one, on every seed; the LSTM's memory
-  does not make up for a quarter of the updates.
-- **Peers (TorchRL, issue 13 part 4).** TorchRL 0.15's MAPPO and MADDPG, built as its
-  tutorials build them and not tuned (the issue asks for them unchanged), trained 30 minutes
-  each through our PettingZoo env, two at a time as our runs were (16 Dec, 19:25-19:55):
-  0.0 % and 0.1 % success, 0.06 and 0.58 arrivals per episode. Every learner of ours beats
-  them in the same or less wall clock (MADDPG, 30 minutes: 3.3 %, 2.05 arrivals; 12 minutes:
-  7.6 %, 2.73). What was measured on the way: a PettingZoo env is one world, so they saw
-  444k-463k env steps in 30 minutes (about 250 a second through the Zenoh lockstep), where
-  ours learn from 32 batched worlds (1.1 M-3.4 M); TorchRL's MADDPG starts and stays at full
-  speed (35.0 m/s on every step after training), since its `TanhDelta` saturates the speed
-  output on our [12, 35] m/s box
-  (docs/peers.md), and its UAVs collide 11 times an episode; MAPPO's 6,000-frame batches give
-  it 74 iterations in the budget. A batched env for TorchRL (our K-world server as a
-  vectorised env) is what they would need first.
-- **Steps.** An episode ends when every target is found; episodes where that never happens
-  count their 1000 steps, so the steps column mixes speed and failure.
-- **Detections.** Without a shield no learned policy keeps its UAVs out of the radars: about
-  2 of 3 (3 of 4) UAVs are seen at some point of an episode, more than by the greedy policy,
-  which ignores radars (see its rows). A detection penalty five times larger does not fix it:
-  it costs most of the arrivals and barely changes detections (docs/training.md, Third
-  round). Behind the radar shield's version 2, 0.02 UAVs are seen per episode.
-- **The paper's numbers** come with no interval, seed count or training time; its task may
-  be harder than ours (our greedy policy already beats its Table 1 on steps and arrivals).
-- **Issue 13 (avoiding the radars).** Of the options tried (a decision interval, planner
-  demonstrations with behaviour cloning, rewards without the distance term, measured along
-  radar-free routes or with radars that repel, a longer horizon, a radar shield and terminal
-  homing), the shield and the homing move success far. Shield version 2, which judges the
-  heading the UAV will really fly each tick: trained with it for 30 minutes, MADDPG succeeds
-  in 67-78 % of the 3-UAV evaluation episodes (3 seeds, mean 74.0 %); most of the rest run out
-  of steps with a UAV circling near the last target. Terminal homing (a UAV within
-  `homing_m` of its nearest unfound target flies straight at it, the shield still guarding
-  it) ends those orbits: the same three checkpoints flown with 1 km of it succeed in 97.1-97.9 %
-  (mean 97.6 %, 319.0 steps, 2.99 arrivals), and three runs trained with it in 97.2-98.0 %
-  (mean 97.7 %, 306.0 steps, 3.00 arrivals), which reaches the 3-UAV goal and ships; 4-UAV
-  runs trained with 1 km of it succeed in 77.7-83.3 % (mean 80.4 %, 518.3 steps, 3.72
-  arrivals: short of 3.8), and flown with 1.5 km in 93.6-95.1 % (mean 94.2 %, 376.5 steps,
-  3.95 arrivals); trained with 1.5 km, in 95.9-97.2 % (mean 96.7 %, 338.7 steps, 3.98
-  arrivals), which reaches the 4-UAV goal and ships. The homing is a fixed rule, and
-  the paths stay about twice the planner's. The machine was loaded by other work during these
-  runs: compare rows by their `updates` column, not their minutes. docs/training.md (Options
-  for avoiding the radars, Fourth to Seventh rounds) says what was tried.
-"""
-"""Fixed commentary after the tables (its figures are quoted from docs/training.md)."""
+INTRO_FILE = "intro.md"
+"""The page's introduction, in the results folder (Markdown, written by hand)."""
+COMMENTARY_FILE = "commentary.md"
+"""The commentary after the tables, in the results folder (Markdown, figures quoted from
+docs/training.md)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-results``."""
-    p = argparse.ArgumentParser(prog="acs-results", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--minutes", type=float, default=12.0,
-                   help="training budget of each wargame run (the issue allows up to 30)")
-    p.add_argument("--spread-minutes", type=float, default=5.0,
+    p = command_parser("acs-results", __doc__)
+    p.add_argument("--minutes", type=positive_float, default=12.0,
+                   help="training budget of each wargame run (at most 30 for the goals)")
+    p.add_argument("--spread-minutes", type=positive_float, default=5.0,
                    help="training budget of each spread run")
     p.add_argument("--only", nargs="+", default=None, metavar="RUN",
                    help="only these runs (names as in results/, e.g. wargame3-mardpg-s0)")
     p.add_argument("--ablation", action="store_true",
-                   help="issue 13's ablation rows and full runs (study.ablation) "
-                   "instead of Table 1 (the best full run of any kind is shipped)")
+                   help="the ablation's rows and full runs (study.ablation) instead of "
+                   "Table 1 (the best full run of any kind is shipped)")
     p.add_argument("--peers", action="store_true",
-                   help="issue 13 part 4: train and evaluate TorchRL's MAPPO and MADDPG on the "
-                   "3-UAV wargame, 30 minutes each (needs: pip install -e '.[peers]')")
+                   help="train and evaluate TorchRL's MAPPO and MADDPG on the 3-UAV wargame, "
+                   "30 minutes each (needs: pip install -e '.[peers]')")
     p.add_argument("--flown", action="store_true",
-                   help="issue 13: evaluate trained checkpoints flown behind another radar "
-                   "shield (study.flown; no training), then ship the best")
+                   help="evaluate trained checkpoints flown with other flight options "
+                   "(study.flown; no training), then ship the best")
     p.add_argument("--render-only", action="store_true",
                    help="train nothing: rewrite docs/results.md from results/")
-    p.add_argument("--jobs", type=int, default=2,
+    p.add_argument("--jobs", type=positive_int, default=2,
                    help="runs side by side (each trainer keeps one core busy)")
-    p.add_argument("--no-transfer", dest="transfer", action="store_false",
-                   help="skip flying the best wargame-3 policy on the jsbsim engine "
-                   "(1000 episodes, about 20 minutes)")
-    p.add_argument("--results", type=Path, default=RESULTS_DIR)
-    p.add_argument("--docs", type=Path, default=Path("docs"))
+    p.add_argument("--transfer", action=argparse.BooleanOptionalAction, default=True,
+                   help="fly the best wargame-3 policy on the jsbsim engine too (1000 "
+                   "episodes, about 20 minutes)")
+    p.add_argument("--results", type=Path, default=RESULTS_DIR, help="the run records")
+    p.add_argument("--docs", type=Path, default=Path("docs"), help="where the page goes")
     return p
 
 
@@ -227,8 +143,9 @@ def guarded(work: Callable[[], None]) -> int:
 
 def write_page(args: argparse.Namespace) -> int:
     """Rewrite ``docs/results.md`` from the records; exit status 0."""
-    doc = render(args.results, args.docs, INTRO + f"\nPage written {date.today()}.\n",
-                 READING)
+    intro = (args.results / INTRO_FILE).read_text()
+    doc = render(args.results, args.docs, intro + f"\nPage written {date.today()}.\n",
+                 (args.results / COMMENTARY_FILE).read_text())
     print(f"wrote {doc}")
     return 0
 
@@ -286,11 +203,6 @@ def run_peers(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-results``."""
     args = build_parser().parse_args(argv)
-    if args.minutes <= 0 or args.spread_minutes <= 0 or args.jobs < 1:
-        print("acs-results: error: --minutes and --spread-minutes must be positive, "
-              "--jobs at least 1",
-              file=sys.stderr)
-        return 2
     if args.peers:
         return run_peers(args)
     if args.flown:
@@ -326,6 +238,13 @@ def main(argv: list[str] | None = None) -> int:
                   f"{report['arrivals_per_episode']:.2f} arrivals")
         redraw_episodes(args.docs)
     return write_page(args)
+
+
+EXIT_CODES = {0: "the runs asked for are recorded and the page is written",
+              1: "a run or the transfer evaluation failed",
+              2: "bad flags or unknown run names",
+              130: "interrupted (Ctrl-C); finished runs stay recorded"}
+"""What each exit status of ``acs-results`` means."""
 
 
 if __name__ == "__main__":

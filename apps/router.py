@@ -12,7 +12,6 @@ Prints ``router: ready`` once listening and runs until SIGINT/SIGTERM.
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from acs_bridge.lifecycle import stop_on_signals
@@ -24,6 +23,7 @@ from acs_bridge.session import (
     session_config,
 )
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
+from launch.cli import command_parser
 
 READY_LINE = "router: ready"
 """Printed on stdout once the router listens."""
@@ -31,7 +31,7 @@ READY_LINE = "router: ready"
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-router``."""
-    p = argparse.ArgumentParser(prog="acs-router", description=__doc__.splitlines()[0])
+    p = command_parser("acs-router", __doc__)
     p.add_argument("--listen", default=None,
                    help=f"endpoint(s) to listen on, comma-separated (env {LISTEN_ENV}; "
                    f"default {DEFAULT_ENDPOINT})")
@@ -55,6 +55,11 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         session.close()
     return 0
+
+
+EXIT_CODES = {0: "stopped by SIGINT/SIGTERM",
+              2: "the router could not listen (busy port, bad endpoint or config)"}
+"""What each exit status of ``acs-router`` means."""
 
 
 if __name__ == "__main__":

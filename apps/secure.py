@@ -28,6 +28,7 @@ from typing import Any
 
 from acs_bridge import keys
 from acs_bridge.assignment import merge_assignments, parse_assignment
+from launch.cli import command_parser
 from launch.compose import ComposeError
 from launch.secure import configs, pki
 from launch.secure.override import compose_facts, write_override
@@ -149,7 +150,7 @@ def rotate(args: argparse.Namespace) -> list[Identity]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-secure``."""
-    p = argparse.ArgumentParser(prog="acs-secure", description=__doc__.splitlines()[0])
+    p = command_parser("acs-secure", __doc__)
     sub = p.add_subparsers(dest="action", required=True)
     i = sub.add_parser("init", help="create a deployment's CA, credentials and configs")
     i.add_argument("dir", type=Path, help="folder to create (keep it out of version control)")
@@ -191,6 +192,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"compose override: {args.dir / OVERRIDE}  (acs-up -f compose.yaml -f "
               f"{args.dir / OVERRIDE})")
     return 0
+
+
+EXIT_CODES = {0: "the deployment was written",
+              2: "bad flags, an existing deployment without --force, unusable input"}
+"""What each exit status of ``acs-secure`` means."""
 
 
 if __name__ == "__main__":

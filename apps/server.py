@@ -24,6 +24,16 @@ from acs_bridge.ownership import DEFAULT_LEASE_S
 from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
 from acs_bridge.shm_frames import shm_enabled_for
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
+from launch.cli import (
+    add_idle_timeout,
+    add_log_level,
+    add_sim,
+    command_parser,
+    idle_limit,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from sim_server.config import ScenarioError
 from sim_server.engines import (
     DEFAULT_ENGINE,
@@ -36,30 +46,6 @@ from sim_server.kernels import KERNELS, numba_available
 from sim_server.tuning import LARGE_BATCH_UAVS, keep_freed_memory
 
 log = logging.getLogger("acs.server")
-
-
-def positive_int(text: str) -> int:
-    """argparse type: an integer of at least 1."""
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def non_negative_int(text: str) -> int:
-    """argparse type: an integer of at least 0."""
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must not be negative, got {value}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number above 0."""
-    value = float(text)
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return value
 
 
 def assignment(text: str) -> tuple[str, tuple[str, ...]]:
@@ -83,8 +69,7 @@ def log_kernel(engine: object) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-server``."""
-    p = argparse.ArgumentParser(prog="acs-server", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = command_parser("acs-server", __doc__)
     p.add_argument("--engine", choices=sorted({*ENGINES, *DEPRECATED_NAMES}),
                    metavar="{" + ",".join(sorted(ENGINES)) + "}", default=DEFAULT_ENGINE,
                    help="engine behind the gateway (acs-like: the built-in ACS-like engine)")
@@ -98,8 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kernel", choices=("auto", *KERNELS), default="auto",
                    help="how acs-like steps: numba (compiled), numpy (the reference; same "
                    "results), auto: numba where installed")
-    p.add_argument("--sim", default=os.environ.get("ACS_SIM", "default"),
-                   help="simulation id, the <sim> of acs/<sim>/... (env ACS_SIM)")
+    add_sim(p, "the simulation served")
     p.add_argument("--listen", default=None,
                    help=f"Zenoh endpoint(s) to listen on (env {LISTEN_ENV}; "
                    f"default {DEFAULT_ENDPOINT})")
@@ -117,9 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seed of the start-up reset")
     p.add_argument("--max-ticks", type=positive_int, default=None,
                    help="exit after this many ticks")
-    p.add_argument("--idle-exit", type=positive_float, default=None, metavar="SECONDS",
-                   help="exit (status 0) once no client has been seen for this many seconds: "
-                   "no command, no query, no subscriber of its frames (default: never)")
+    add_idle_timeout(p, 0, "no client (no command, no query, no subscriber of its frames) "
+                     "has been seen")
     p.add_argument("--lease", type=positive_float, default=DEFAULT_LEASE_S, metavar="SECONDS",
                    help="an agent keeps its UAVs this long after its last accepted command; "
                    "another agent's commands for them are refused (owner_conflict) until then")
@@ -133,8 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="recent frames kept for observers to refill gaps (acs/<sim>/history)")
     p.add_argument("--history-mb", type=positive_float, default=DEFAULT_BYTES / 2**20,
                    help="megabytes of recent frames kept at most")
-    p.add_argument("--log-level", default="INFO",
-                   choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    add_log_level(p)
     return p
 
 
@@ -148,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = HostConfig(sim=args.sim, mode=args.mode, command_timeout_s=args.command_timeout,
                             rate_hz=args.rate, stale_ticks=args.stale_ticks, seed=args.seed,
-                            max_ticks=args.max_ticks, idle_exit_s=args.idle_exit,
+                            max_ticks=args.max_ticks, idle_exit_s=idle_limit(args.idle_timeout),
                             history=HistoryConfig(args.history_frames,
                                                   int(args.history_mb * 2**20)),
                             lease_s=args.lease, shared_control=args.shared_control,
@@ -185,6 +167,11 @@ def main(argv: list[str] | None = None) -> int:
         host.close()
         session.close()
     return 0
+
+
+EXIT_CODES = {0: "stopped by SIGINT/SIGTERM, after --max-ticks, or idle for --idle-timeout",
+              2: "bad flags, scenario or engine; the Zenoh endpoint could not be opened"}
+"""What each exit status of ``acs-server`` means."""
 
 
 if __name__ == "__main__":

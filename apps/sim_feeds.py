@@ -21,6 +21,7 @@ from agents.learn.checkpoint import CheckpointError, check_compatible, meta_from
 from agents.learn.experience import ExperienceBuilder
 from agents.learn.learner import Learner
 from apps.weights_link import WeightsPublisher
+from launch.cli import default_sim
 
 SET_ENV = "ACS_TRAIN_SET"
 """Environment variable with ``--set`` overrides (``KEY=VALUE`` separated by , or spaces)."""
@@ -40,9 +41,10 @@ class SimFeed:
     """Publishes weights on this sim's ``weights`` key."""
 
 
-def make_feeds(clients: list[Client], learner: Learner,
-               episodes: int = 0) -> list[SimFeed]:
-    """One :class:`SimFeed` per client, their builders sharing one replay buffer."""
+def make_feeds(clients: list[Client], learner: Learner, episodes: int = 0,
+               action_repeat: int = 1) -> list[SimFeed]:
+    """One :class:`SimFeed` per client, their builders sharing one replay buffer (one
+    transition per decision of ``action_repeat`` ticks)."""
     infos = [c.info.engine for c in clients]
     for client, info in zip(clients[1:], infos[1:], strict=True):
         try:
@@ -53,7 +55,8 @@ def make_feeds(clients: list[Client], learner: Learner,
     replay = learner.make_replay(sum(i.n_worlds for i in infos))
     feeds, offset = [], 0
     for client, info in zip(clients, infos, strict=True):
-        feeds.append(SimFeed(client, ExperienceBuilder(learner, info, replay, offset),
+        feeds.append(SimFeed(client, ExperienceBuilder(learner, info, replay, offset,
+                                                       action_repeat),
                              TrainStats(info.n_worlds, info.n_targets,
                                         episodes=episodes if not feeds else 0),
                              WeightsPublisher(client.session, client.sim)))
@@ -68,21 +71,22 @@ def env_sets() -> list[str]:
 
 def sim_ids(values: list[str] | None) -> list[str]:
     """Simulation ids from ``--sim`` values (each may be a comma-separated list)."""
-    ids = [s.strip() for v in values or ["default"] for s in v.split(",") if s.strip()]
+    ids = [s.strip() for v in values or [default_sim()] for s in v.split(",") if s.strip()]
     if len(set(ids)) != len(ids):
         raise ValueError(f"--sim names a simulation twice: {ids}")
     return ids
 
 
 def open_clients(stack: contextlib.ExitStack, sims: list[str], connect: str | None,
-                 zenoh_options: ZenohOptions | None = None) -> list[Client]:
+                 zenoh_options: ZenohOptions | None = None,
+                 timeout_s: float = 30.0) -> list[Client]:
     """One observer client per sim (the lossy ``monitor`` key with gaps refilled from the
     server's history, so a slow trainer never slows a server; acs_bridge.client), all on the
     first one's Zenoh session (closed last by ``stack``)."""
     first = stack.enter_context(Client(sim=sims[0], connect=connect, agent="trainer",
-                                       timeout_s=30.0, commands=False, observer=True,
+                                       timeout_s=timeout_s, commands=False, observer=True,
                                        zenoh_options=zenoh_options))
-    return [first, *(stack.enter_context(Client(sim=sim, agent="trainer", timeout_s=30.0,
+    return [first, *(stack.enter_context(Client(sim=sim, agent="trainer", timeout_s=timeout_s,
                                                 session=first.session, commands=False,
                                                 observer=True))
                      for sim in sims[1:])]

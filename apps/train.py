@@ -1,7 +1,7 @@
 """``acs-train``: one command that trains a policy through the gateway.
 
-    acs-train --algo mardpg --scenario wargame --agents 3 --worlds 16 --minutes 30
-    acs-train --engine mpe --scenario simple_spread:max_cycles=45 --minutes 30
+    acs-train --scenario wargame --agents 3 --worlds 16 --minutes 30
+    acs-train --algo mardpg --engine mpe --scenario simple_spread:max_cycles=45 --minutes 30
 
 Starts three processes talking over Zenoh on a free loopback endpoint: the server
 (``acs-server`` with ``--worlds K``), the trainer (``acs-trainer``) and the agent
@@ -16,10 +16,13 @@ Acting is paced to learning (``acs-trainer --pace``): once updates run, the agen
 new weights after ``publish_every * update_every / updates_per_step`` ticks on one version,
 so the update-to-tick ratio of the hyperparameters holds where updates are slower than the server
 (``--no-pace`` lets the agent run free; the trainer then drops the updates it cannot do).
+``--set KEY=VALUE`` sets a hyperparameter or a flight option the policy trains with
+(``action_repeat``, ``shield_margin_m``, ``homing_m``, ...: docs/training.md).
 
 ``OUT`` (default ``runs/<scenario>-<algo>-<agents>a-s<seed>``) receives ``policy.pt`` (and its
-``policy.pt.json`` sidecar), ``command.txt`` (the exact command line), ``hparams.json``, and
-the logs of each process (``server.log``, ``trainer.log``, ``agent.log``).
+``policy.pt.json`` sidecar), ``command.txt`` (the exact command line), ``hparams.json`` (and
+``flight.json`` when a flight option is set), and the logs of each process (``server.log``,
+``trainer.log``, ``agent.log``).
 """
 
 from __future__ import annotations
@@ -37,87 +40,94 @@ from typing import IO, Any
 
 from tqdm import tqdm
 
-from acs_bridge.client import Client
-from acs_bridge.session import free_loopback_endpoint
 from acs_bridge.wake_queue import WakeQueue
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from agents.learn.checkpoint import sidecar_path
-from agents.learn.hparams import Hyperparameters
-from agents.learn.overrides import parse_sets, resolve
-from agents.learn.registry import learner_names
-from apps.trainer import READY_LINE
+from agents.learn.overrides import RunSettings, parse_sets, resolve
+from agents.learn.registry import DEFAULT_ALGO, learner_names
+from launch.cli import add_out, command_parser, non_negative_int, positive_float, positive_int
 from launch.output import say
-from launch.procs import module, start, stop_all, wait_for_line
-from launch.watch import SERVER_IDLE_EXIT_S, ChildExit, first_exit
+from launch.stack import AGENT, TRAINER, ServerSpec, Stack
+from launch.watch import ChildExit, first_exit
 
 SIM = "train"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-train``."""
-    p = argparse.ArgumentParser(prog="acs-train", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--algo", choices=learner_names(), default="mardpg",
+    p = command_parser("acs-train", __doc__)
+    p.add_argument("--algo", choices=learner_names(), default=DEFAULT_ALGO,
                    help="learner (agents.learn.registry)")
     p.add_argument("--engine", default="acs-like",
                    help="engine of the server (acs-server --engine: acs-like, mpe, jsbsim, "
                    "bluesky)")
     p.add_argument("--scenario", default="wargame", help="built-in name or TOML file")
-    p.add_argument("--agents", type=int, default=3)
-    p.add_argument("--worlds", type=int, default=16, help="K batched worlds")
-    p.add_argument("--minutes", type=float, default=30.0)
-    p.add_argument("--updates", type=int, default=None, help="stop after this many updates")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--agents", type=positive_int, default=3, help="UAVs per world")
+    p.add_argument("--worlds", type=positive_int, default=16, help="K batched worlds")
+    p.add_argument("--minutes", type=positive_float, default=30.0, help="training budget")
+    p.add_argument("--updates", type=positive_int, default=None,
+                   help="stop after this many updates")
+    p.add_argument("--seed", type=non_negative_int, default=0,
+                   help="seed of the networks, the noise and the layouts")
+    add_out(p, "the run folder (default: runs/<scenario>-<algo>-<agents>a-s<seed>)")
     p.add_argument("--resume", type=Path, default=None, help="continue from this checkpoint")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a hyperparameter (repeatable)")
-    p.add_argument("--publish-every", type=int, default=10)
-    p.add_argument("--checkpoint-every", type=float, default=60.0)
-    p.add_argument("--no-pace", action="store_true",
-                   help="let the agent act as fast as the server steps, even when updates "
-                   "lag (the trainer then drops owed updates)")
-    p.add_argument("--no-bar", action="store_true", help="no progress bar")
+                   help="set a hyperparameter or a flight option (repeatable)")
+    p.add_argument("--publish-every", type=positive_int, default=10,
+                   help="updates between publications of the actors")
+    p.add_argument("--checkpoint-every", type=positive_float, default=60.0, metavar="SECONDS",
+                   help="seconds between checkpoints")
+    p.add_argument("--pace", action=argparse.BooleanOptionalAction, default=True,
+                   help="pace the agent's acting to the updates (--no-pace: let it act as "
+                   "fast as the server steps; the trainer then drops owed updates)")
+    p.add_argument("--bar", action=argparse.BooleanOptionalAction, default=True,
+                   help="show a progress bar (--no-bar: a line per checkpoint instead)")
     add_zenoh_arguments(p)   # given to every child process
     return p
 
 
-def resolve_hparams(args: argparse.Namespace) -> Hyperparameters:
-    """The run's hyperparameters, checked before any process starts."""
+def resolve_settings(args: argparse.Namespace) -> RunSettings:
+    """The run's hyperparameters and flight options, checked before any process starts."""
     overrides = {"seed": args.seed, **parse_sets(args.set)}
-    base = None
-    if args.resume is not None:
-        base = json.loads(sidecar_path(args.resume).read_text())["hparams"]
-        overrides = parse_sets(args.set)
-    return resolve(args.algo, overrides, base)
+    if args.resume is None:
+        return resolve(args.algo, overrides)
+    saved = json.loads(sidecar_path(args.resume).read_text())
+    return resolve(args.algo, parse_sets(args.set), saved["hparams"], saved.get("flight"))
 
 
-def child_commands(args: argparse.Namespace, endpoint: str, out: Path,
-                   hp: Hyperparameters) -> dict[str, list[str]]:
-    """Command lines of the server, trainer and agent."""
-    zenoh_args = zenoh_options(args).argv()
-    common = ["--sim", SIM, "--connect", endpoint, *zenoh_args]
+def trainer_arguments(args: argparse.Namespace, out: Path, settings: RunSettings) -> list[str]:
+    """The ``acs-trainer`` flags of this run: every setting passed as ``--set``."""
     trainer = ["--algo", args.algo, "--out", str(out), "--publish-every",
-               str(args.publish_every), "--checkpoint-every", str(args.checkpoint_every),
-               "--scenario-source", args.scenario, "--minutes", str(args.minutes)]
-    trainer += [x for key, value in hp.to_dict().items()
+               str(args.publish_every), "--checkpoint-every", f"{args.checkpoint_every:g}",
+               "--scenario-source", args.scenario, "--minutes", f"{args.minutes:g}",
+               "--pace" if args.pace else "--no-pace"]
+    values = {**settings.hparams.to_dict(), **settings.flight.to_dict()}
+    trainer += [x for key, value in values.items()
                 for x in ("--set", f"{key}={json.dumps(value)}") if key != "algo"]
     if args.updates is not None:
         trainer += ["--updates", str(args.updates)]
-    if not args.no_pace:
-        trainer.append("--pace")
     if args.resume is not None:
         trainer += ["--resume", str(args.resume)]
-    return {
-        "server": module("apps.server", "--listen", endpoint, "--sim", SIM, "--engine",
-                         args.engine, "--scenario", args.scenario, "--agents", str(args.agents),
-                         "--worlds", str(args.worlds), "--seed", str(args.seed),
-                         "--command-timeout", "30", "--idle-exit", str(SERVER_IDLE_EXIT_S),
-                         "--log-level", "WARNING", *zenoh_args),
-        "trainer": module("apps.trainer", *common, *trainer),
-        "agent": module("apps.agent", *common, "--train", "--seed", str(args.seed),
-                        "--idle-timeout", "60"),
-    }
+    return trainer
+
+
+def server_spec(args: argparse.Namespace) -> ServerSpec:
+    """The server of this run."""
+    return ServerSpec(args.scenario, args.agents, args.worlds, args.seed, engine=args.engine,
+                      command_timeout_s=30)
+
+
+def agent_arguments(args: argparse.Namespace) -> list[str]:
+    """The training agent's flags."""
+    return ["--train", "--seed", str(args.seed), "--idle-timeout", "60"]
+
+
+def child_commands(args: argparse.Namespace, stack: Stack, out: Path,
+                   settings: RunSettings) -> dict[str, list[str]]:
+    """The command lines of the server, trainer and agent of this run on ``stack``."""
+    return {"server": stack.server_command(server_spec(args)),
+            "trainer": stack.client_command(TRAINER, *trainer_arguments(args, out, settings)),
+            "agent": stack.client_command(AGENT, *agent_arguments(args))}
 
 
 class TrainerOutput:
@@ -177,34 +187,30 @@ def _show(progress: tqdm, line: dict[str, Any], total: int) -> None:
                          refresh=True)
 
 
-def run(args: argparse.Namespace, out: Path, hp: Hyperparameters) -> int:
+def run(args: argparse.Namespace, out: Path, settings: RunSettings) -> int:
     """Start the three processes, follow the trainer, stop everything."""
-    endpoint = free_loopback_endpoint()
-    commands = child_commands(args, endpoint, out, hp)
-    procs: list[subprocess.Popen] = []
+    options = zenoh_options(args)
+    stack = Stack(SIM, options.argv(), zenoh_options=options)
     output: TrainerOutput | None = None
     failed = False
-    logs = {name: (out / f"{name}.log").open("a") for name in commands}
+    logs = {name: (out / f"{name}.log").open("a") for name in ("server", "trainer", "agent")}
     try:
-        procs.append(start(commands["server"], stdout=logs["server"],
-                                      stderr=subprocess.STDOUT))
-        with Client(sim=SIM, connect=endpoint, agent="launcher", timeout_s=60.0,
-                    commands=False, zenoh_options=zenoh_options(args)):
-            pass   # the server answers info: it is up
-        trainer = start(commands["trainer"], stdout=subprocess.PIPE,
-                                   stderr=logs["trainer"], text=True)
-        procs.append(trainer)
-        wait_for_line(trainer, READY_LINE, timeout_s=120)
-        procs.append(start(commands["agent"], stdout=logs["agent"],
-                                      stderr=subprocess.STDOUT))
-        output = TrainerOutput(trainer.stdout, out / "progress.jsonl")
-        last = follow(output, {"server": procs[0], "agent": procs[2]}, args.minutes,
-                      not args.no_bar)
-        ended = ChildExit("trainer", trainer.wait(timeout=60))
-        if not ended.ok:
-            said = "" if last is None else f"; its last progress line: {json.dumps(last)}"
-            raise RuntimeError(f"{ended}{said}")
-        say(f"acs-train: finished: {json.dumps(last)}")
+        with stack:
+            stack.start_server(server_spec(args), stdout=logs["server"],
+                               stderr=subprocess.STDOUT)
+            trainer = stack.start_client("trainer", TRAINER,
+                                         *trainer_arguments(args, out, settings), ready=True,
+                                         stderr=logs["trainer"])
+            stack.start_client("agent", AGENT, *agent_arguments(args), stdout=logs["agent"],
+                               stderr=subprocess.STDOUT)
+            output = TrainerOutput(trainer.stdout, out / "progress.jsonl")
+            others = {n: p for n, p in stack.procs.items() if n != "trainer"}
+            last = follow(output, others, args.minutes, args.bar)
+            ended = ChildExit("trainer", trainer.wait(timeout=60))
+            if not ended.ok:
+                said = "" if last is None else f"; its last progress line: {json.dumps(last)}"
+                raise RuntimeError(f"{ended}{said}")
+            say(f"acs-train: finished: {json.dumps(last)}")
     except KeyboardInterrupt:
         print("acs-train: interrupted; stopping (the trainer saves its checkpoint)",
               file=sys.stderr)
@@ -212,7 +218,7 @@ def run(args: argparse.Namespace, out: Path, hp: Hyperparameters) -> int:
         print(f"acs-train: error: {exc} (logs in {out})", file=sys.stderr)
         failed = True
     finally:
-        stop_all(procs, timeout_s=60)
+        stack.stop(timeout_s=60)
         if output is not None:
             output.join()
         for log in logs.values():
@@ -227,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-train``."""
     args = build_parser().parse_args(argv)
     try:
-        hp = resolve_hparams(args)
+        settings = resolve_settings(args)
     except (OSError, ValueError, KeyError) as exc:
         print(f"acs-train: error: {exc}", file=sys.stderr)
         return 2
@@ -236,10 +242,18 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     raw = sys.argv[1:] if argv is None else argv
     (out / "command.txt").write_text(shlex.join(["acs-train", *raw]) + "\n")
-    (out / "hparams.json").write_text(json.dumps(hp.to_dict(), indent=2) + "\n")
+    (out / "hparams.json").write_text(json.dumps(settings.hparams.to_dict(), indent=2) + "\n")
+    if settings.flight.to_dict():
+        (out / "flight.json").write_text(json.dumps(settings.flight.to_dict(), indent=2) + "\n")
     for sig in (signal.SIGINT, signal.SIGTERM):   # also when started with SIGINT ignored
         signal.signal(sig, signal.default_int_handler)
-    return run(args, out, hp)
+    return run(args, out, settings)
+
+
+EXIT_CODES = {0: "trained; the checkpoint is in OUT",
+              1: "a child failed, or no checkpoint was written (logs in OUT)",
+              2: "bad flags or settings"}
+"""What each exit status of ``acs-train`` means."""
 
 
 if __name__ == "__main__":

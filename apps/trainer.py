@@ -59,7 +59,6 @@ from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame, weights_to_bytes
 from acs_bridge.session import (
     RouterUnreachableError,
-    add_server_endpoint_argument,
 )
 from acs_bridge.zenoh_config import zenoh_options
 from agents.learn.checkpoint import (
@@ -69,18 +68,33 @@ from agents.learn.checkpoint import (
     meta_from_info,
     save_checkpoint,
 )
+from agents.learn.flight import FlightOptions
 from agents.learn.hparams import Hyperparameters
 from agents.learn.learner import Learner
 from agents.learn.overrides import parse_sets, resolve
-from agents.learn.registry import learner_names, make_learner
+from agents.learn.registry import DEFAULT_ALGO, learner_names, make_learner
 from agents.pilots.learned import weights_config
 from apps.sim_feeds import SimFeed, env_sets, make_feeds, open_clients, sim_ids
+from launch.cli import (
+    DEFAULT_SIM,
+    SIM_ENV,
+    add_connect_timeout,
+    add_connection,
+    add_idle_timeout,
+    add_log_level,
+    add_out,
+    command_parser,
+    idle_limit,
+    positive_float,
+    positive_int,
+)
 from launch.heap import HeapRelease
 from launch.output import say
+from launch.stack import READY_LINES, TRAINER
 
 log = logging.getLogger("acs.trainer")
 
-READY_LINE = "trainer: ready"
+READY_LINE = READY_LINES[TRAINER]
 """Printed on stdout once subscribed and the initial weights are published."""
 
 COUNTERS = ("ticks", "transitions", "episodes", "weights_version", "train_seconds")
@@ -103,10 +117,13 @@ class TrainerOptions:
     """Seconds between checkpoints."""
     progress_every_s: float = 2.0
     """Seconds between progress lines."""
-    idle_timeout_s: float = 60.0
-    """Stop when no frame arrives for this long."""
+    idle_timeout_s: float | None = 60.0
+    """Stop when no frame arrives for this long (None: never)."""
     pace: bool = False
     """Ask the training agent to pace acting to the updates (``pace_ticks`` of the weights)."""
+    flight: FlightOptions = field(default_factory=FlightOptions)
+    """How the training agent flies the actors (sent with the weights, saved with the
+    checkpoint); its ``action_repeat`` folds ticks into decisions."""
     extra_meta: dict[str, Any] = field(default_factory=dict)
     """Keys added to every checkpoint's meta (command line, scenario source...)."""
 
@@ -125,7 +142,8 @@ class Trainer:
         counters = counters or {}
         self.client, self.learner, self.opts = clients[0], learner, opts
         self.hp: Hyperparameters = learner.hparams
-        self.feeds = make_feeds(clients, learner, int(counters.get("episodes", 0)))
+        self.feeds = make_feeds(clients, learner, int(counters.get("episodes", 0)),
+                                opts.flight.action_repeat)
         self.replay = self.feeds[0].builder.replay
         self.rng = np.random.default_rng([self.hp.seed, learner.updates])
         self.ticks = int(counters.get("ticks", 0))
@@ -158,7 +176,8 @@ class Trainer:
     def publish(self) -> None:
         """Publish the actors as the next weights version."""
         self.version += 1
-        arrays, config = self.learner.actor_arrays(), weights_config(self.learner)
+        arrays = self.learner.actor_arrays()
+        config = weights_config(self.learner, self.opts.flight)
         std, pace = self.hp.exploration_std(self.acting_steps), self.pace_ticks()
         for feed in self.feeds:
             feed.publisher.publish(weights_to_bytes(
@@ -206,7 +225,8 @@ class Trainer:
                 "n_worlds": self.client.info.engine.n_worlds,
                 "sims": [f.client.sim for f in self.feeds], **self.opts.extra_meta,
                 **self.counters()}
-        path = save_checkpoint(self.opts.checkpoint, self.learner, self.hp, meta)
+        path = save_checkpoint(self.opts.checkpoint, self.learner, self.hp, meta,
+                               self.opts.flight)
         emit("checkpoint", path=str(path), updates=self.learner.updates)
         return path
 
@@ -259,7 +279,8 @@ class Trainer:
             now = time.monotonic()
             if self._drain():
                 last_frame = now
-            elif now - last_frame >= self.opts.idle_timeout_s:
+            elif (self.opts.idle_timeout_s is not None
+                  and now - last_frame >= self.opts.idle_timeout_s):
                 log.info("no frame for %.0fs; stopping", self.opts.idle_timeout_s)
                 break
             if self.owed > 0:
@@ -276,66 +297,70 @@ class Trainer:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-trainer``."""
-    p = argparse.ArgumentParser(prog="acs-trainer", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--sim", action="append", default=None,
-                   help="simulation id(s) to learn from: a,b,c or repeated (default: default)")
-    add_server_endpoint_argument(p)
-    p.add_argument("--algo", choices=learner_names(), default="maddpg",
+    p = command_parser("acs-trainer", __doc__)
+    p.add_argument("--sim", action="append", default=None, metavar="ID",
+                   help=f"simulation id(s) to learn from: a,b,c or repeated (env {SIM_ENV}; "
+                   f"default: {DEFAULT_SIM})")
+    add_connection(p)
+    add_connect_timeout(p)
+    p.add_argument("--algo", choices=learner_names(), default=DEFAULT_ALGO,
                    help="learner (agents.learn.registry)")
-    p.add_argument("--out", type=Path, default=Path("runs/train"),
-                   help="folder of the checkpoint (OUT/policy.pt)")
+    add_out(p, "the run folder (OUT/policy.pt)", Path("runs/train"))
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a hyperparameter (repeatable; unknown keys refused)")
+                   help="set a hyperparameter or a flight option (repeatable; unknown keys "
+                   "refused)")
     p.add_argument("--resume", type=Path, default=None, help="continue from this checkpoint")
-    p.add_argument("--minutes", type=float, default=None, help="stop after this many minutes")
-    p.add_argument("--updates", type=int, default=None, help="stop after this many updates")
-    p.add_argument("--publish-every", type=int, default=10, help="updates between publications")
-    p.add_argument("--checkpoint-every", type=float, default=60.0,
+    p.add_argument("--minutes", type=positive_float, default=None,
+                   help="stop after this many minutes")
+    p.add_argument("--updates", type=positive_int, default=None,
+                   help="stop after this many updates")
+    p.add_argument("--publish-every", type=positive_int, default=10,
+                   help="updates between publications")
+    p.add_argument("--checkpoint-every", type=positive_float, default=60.0, metavar="SECONDS",
                    help="seconds between checkpoints")
-    p.add_argument("--progress-every", type=float, default=2.0,
+    p.add_argument("--progress-every", type=positive_float, default=2.0, metavar="SECONDS",
                    help="seconds between progress lines")
-    p.add_argument("--idle-timeout", type=float, default=60.0,
-                   help="stop when no frame arrives for this many seconds")
+    add_idle_timeout(p, 60.0, "no frame has come")
     p.add_argument("--scenario-source", default=None,
                    help="scenario name or file the server was started with (kept in meta)")
-    p.add_argument("--pace", action="store_true",
+    p.add_argument("--pace", action=argparse.BooleanOptionalAction, default=False,
                    help="ask the training agent to pace acting to the updates")
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
-    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING"))
+    p.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
+    add_log_level(p)
     return p
 
 
 def build_learner(args: argparse.Namespace, client: Client
-                  ) -> tuple[Learner, dict[str, Any]]:
-    """A fresh learner, or the resumed one and its counters; raises on unfit input."""
+                  ) -> tuple[Learner, FlightOptions, dict[str, Any]]:
+    """A fresh learner, or the resumed one and its counters, with the flight options it
+    trains with; raises on unfit input."""
     info = client.info.engine
     overrides = parse_sets([*env_sets(), *args.set])
     if args.resume is None:
-        hp = resolve(args.algo, overrides)
-        return make_learner(hp, info.n_agents, info.obs_size), {}
+        hp, flight = resolve(args.algo, overrides)
+        return make_learner(hp, info.n_agents, info.obs_size), flight, {}
     ckpt = load_checkpoint(args.resume)
     check_compatible(ckpt.meta, info)
-    hp = resolve(args.algo, overrides, ckpt.hparams.to_dict())
+    hp, flight = resolve(args.algo, overrides, ckpt.hparams.to_dict(), ckpt.flight.to_dict())
     learner = make_learner(hp, info.n_agents, info.obs_size)
     learner.load_state_dict(ckpt.learner.state_dict())
     counters = {k: ckpt.meta[k] for k in COUNTERS if k in ckpt.meta}
     log.info("resuming %s at update %d", args.resume, learner.updates)
-    return learner, counters
+    return learner, flight, counters
 
 
 def _run(args: argparse.Namespace, clients: list[Client], argv: list[str] | None,
          stop: threading.Event) -> int:
     """Build the learner for ``clients`` and train until done; the exit status."""
     try:
-        learner, counters = build_learner(args, clients[0])
+        learner, flight, counters = build_learner(args, clients[0])
         extra = {"scenario_source": args.scenario_source or clients[0].info.engine.scenario,
                  "command": [Path(sys.argv[0]).name, *(argv or sys.argv[1:])]}
         opts = TrainerOptions(
             args.out / "policy.pt", minutes=args.minutes, updates=args.updates,
             publish_every=args.publish_every, checkpoint_every_s=args.checkpoint_every,
-            progress_every_s=args.progress_every, idle_timeout_s=args.idle_timeout,
-            pace=args.pace, extra_meta=extra)
+            progress_every_s=args.progress_every, idle_timeout_s=idle_limit(args.idle_timeout),
+            pace=args.pace, flight=flight, extra_meta=extra)
         trainer = Trainer(clients, learner, opts, counters)
     except (CheckpointError, ValueError) as exc:
         print(f"acs-trainer: error: {exc}", file=sys.stderr)
@@ -362,11 +387,17 @@ def main(argv: list[str] | None = None) -> int:
     with contextlib.ExitStack() as stack:
         try:
             clients = open_clients(stack, sim_ids(args.sim), args.connect,
-                                   zenoh_options(args))
+                                   zenoh_options(args), args.connect_timeout)
         except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
             print(f"acs-trainer: error: {exc}", file=sys.stderr)
             return 2
         return _run(args, clients, argv, stop)
+
+
+EXIT_CODES = {0: "trained to its limit, a signal or an idle server; checkpoint written",
+              1: "the server's run changed under it (checkpoint written)",
+              2: "could not start: bad flags or settings, no server, an unfit checkpoint"}
+"""What each exit status of ``acs-trainer`` means."""
 
 
 if __name__ == "__main__":

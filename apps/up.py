@@ -17,7 +17,6 @@ every service is stopped.
 
 from __future__ import annotations
 
-import argparse
 import os
 import shutil
 import subprocess
@@ -29,6 +28,7 @@ from pathlib import Path
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from launch import procs
+from launch.cli import command_parser
 from launch.compose import (
     ComposeError,
     HealthCheck,
@@ -154,7 +154,7 @@ def _env_overrides(items: list[str]) -> dict[str, str]:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-up``."""
-    p = argparse.ArgumentParser(prog="acs-up", description=__doc__.splitlines()[0])
+    p = command_parser("acs-up", __doc__)
     p.add_argument("-f", "--file", type=Path, action="append", default=None,
                    help="compose file (repeatable: later files override earlier ones, as "
                    "with docker compose; default compose.yaml)")
@@ -187,6 +187,13 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         launcher.shutdown()
+
+
+EXIT_CODES = {0: "every service ended well (or --until's service did)",
+              1: "a service failed; everything was stopped",
+              2: "bad flags or compose file",
+              130: "interrupted (Ctrl-C)"}
+"""What each exit status of ``acs-up`` means."""
 
 
 if __name__ == "__main__":

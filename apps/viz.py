@@ -1,9 +1,9 @@
 """``acs-viz``: draw a running simulation in Rerun, live or into a recording.
 
     acs-viz --sim default                          # record to runs/default-<time>.rrd
-    acs-viz --save runs/battle.rrd --episodes 1    # one episode, then exit
+    acs-viz --out runs/battle.rrd --episodes 1     # one episode, then exit
     acs-viz --viewer                               # stream to a viewer (rerun) on this host
-    acs-viz --spawn --save runs/battle.rrd         # start a viewer, and also record
+    acs-viz --spawn --out runs/battle.rrd          # start a viewer, and also record
     acs-viz --connect tcp/sim-host:7447            # the server's Zenoh endpoint, as everywhere
 
 The visualiser subscribes to the lossy ``monitor`` frames, so it never slows the server; it
@@ -39,10 +39,7 @@ import rerun as rr
 
 from acs_bridge.errors import IncompatibleRunError
 from acs_bridge.lifecycle import stop_on_signals
-from acs_bridge.session import (
-    RouterUnreachableError,
-    add_server_endpoint_argument,
-)
+from acs_bridge.session import RouterUnreachableError
 from acs_bridge.zenoh_config import zenoh_options
 from agents.viz.analytics import disable_rerun_analytics
 from agents.viz.blueprint import build_blueprint
@@ -57,11 +54,26 @@ from agents.viz.recorder import (
     join,
 )
 from launch.atomic import partial_path, replace_atomic
+from launch.cli import (
+    add_connect_timeout,
+    add_connection,
+    add_idle_timeout,
+    add_log_level,
+    add_out,
+    add_sim,
+    command_parser,
+    idle_limit,
+    int_within,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from launch.output import say
+from launch.stack import READY_LINES, VISUALISER
 
 log = logging.getLogger("acs.viz")
 
-READY_LINE = "acs-viz: recording"
+READY_LINE = READY_LINES[VISUALISER]
 """Printed on stdout once the visualiser has joined, so launchers can start the agent after it."""
 
 DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
@@ -72,38 +84,35 @@ APPLICATION_ID = "acs-viz"
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-viz``."""
-    p = argparse.ArgumentParser(prog="acs-viz", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--sim", default=os.environ.get("ACS_SIM", "default"),
-                   help="simulation id to draw (env ACS_SIM)")
-    add_server_endpoint_argument(p)
+    p = command_parser("acs-viz", __doc__)
+    add_sim(p, "the simulation to draw")
+    add_connection(p)
+    add_connect_timeout(p)
     p.add_argument("--endpoint", dest="old_endpoint", default=None, help=argparse.SUPPRESS)
-    p.add_argument("--world", type=int, default=0, help="which of the K batched worlds to draw")
-    p.add_argument("--save", type=Path, default=None,
-                   help="write the recording to this .rrd file (default when no viewer is "
-                   "given: runs/<sim>-<date-time>.rrd)")
+    p.add_argument("--world", type=non_negative_int, default=0,
+                   help="which of the K batched worlds to draw")
+    add_out(p, "the .rrd recording (default when no viewer is given: "
+            "runs/<sim>-<date-time>.rrd)")
     p.add_argument("--viewer", nargs="?", const=DEFAULT_VIEWER_URL, default=None,
                    metavar="URL", help="stream to a running Rerun viewer")
     p.add_argument("--spawn", action="store_true", help="start a Rerun viewer and stream to it")
-    p.add_argument("--episodes", type=int, default=None,
+    p.add_argument("--episodes", type=positive_int, default=None,
                    help="exit after this many episodes of the world have ended")
-    p.add_argument("--idle-timeout", type=float, default=None,
-                   help="exit when no frame arrives for this many seconds (default: never)")
-    p.add_argument("--buffer", type=int, default=DEFAULT_CAPACITY,
+    add_idle_timeout(p, 60.0, "no frame has come")
+    p.add_argument("--buffer", type=positive_int, default=DEFAULT_CAPACITY,
                    help="frames held while behind before the oldest are dropped")
-    p.add_argument("--batch-window", type=float, default=BATCH_WINDOW_S,
+    p.add_argument("--batch-window", type=positive_float, default=BATCH_WINDOW_S,
+                   metavar="SECONDS",
                    help="seconds frames are gathered before being logged together (more: "
                    "fewer, larger chunks; less: a livelier live view)")
     p.add_argument("--footer", action="store_true",
                    help="end the file with Rerun's RRD footer (faster random access; its "
                    "manifest of every chunk is held in memory until the file is closed)")
-    p.add_argument("--nice", type=int, default=10,
+    p.add_argument("--nice", type=int_within(0, 19), default=10,
                    help="lower this process's CPU priority by this much (0: leave it)")
-    p.add_argument("--timeout", type=float, default=30.0,
-                   help="seconds to wait for the server to answer")
     p.add_argument("--analytics", action="store_true",
                    help="let Rerun collect its anonymous usage analytics (off by default)")
-    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING"))
+    add_log_level(p)
     return p
 
 
@@ -126,9 +135,9 @@ def open_recording(args: argparse.Namespace, feed: MonitorFeed, run: str | None 
     rec.set_log_tick_enabled(False)
     rec.send_recording_name(f"acs/{feed.sim} world {args.world}"
                             + (f" run {run}" if run else ""))
-    save = args.save
+    save = args.out
     if save is None and args.viewer is None and not args.spawn:
-        save = args.save = default_save_path(feed.sim)
+        save = args.out = default_save_path(feed.sim)
     if save is not None and run is not None:
         save = segment_path(save, run)
     sinks: list = []
@@ -174,7 +183,7 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
     """Connect, record until stopped, flush; return the exit status."""
     try:
         feed = MonitorFeed(args.sim, connect=args.connect, capacity=args.buffer,
-                           timeout_s=args.timeout, zenoh_options=zenoh_options(args))
+                           timeout_s=args.connect_timeout, zenoh_options=zenoh_options(args))
     except (FeedTimeoutError, RouterUnreachableError, ValueError) as exc:
         print(f"acs-viz: error: {exc}", file=sys.stderr)
         return 2
@@ -199,7 +208,8 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
                   f"{tick}; recording to {save or 'the viewer'}", file=sys.stderr, flush=True)
             print(READY_LINE, flush=True)
             stats = follow(recorder, feed, stop, episodes=args.episodes,
-                           window_s=args.batch_window, idle_timeout_s=args.idle_timeout)
+                           window_s=args.batch_window,
+                           idle_timeout_s=idle_limit(args.idle_timeout))
         except IncompatibleRunError as exc:
             failed, stats = str(exc), recorder.stats
         else:
@@ -237,6 +247,12 @@ def main(argv: list[str] | None = None) -> int:
         os.nice(args.nice)  # before any thread starts, so Zenoh's and Rerun's inherit it
     stop = stop_on_signals()
     return run(args, stop)
+
+
+EXIT_CODES = {0: "recorded until --episodes, a signal or an idle server; the file is complete",
+              1: "recording failed (the reason on stderr)",
+              2: "could not start: bad flags, no server, no such --world"}
+"""What each exit status of ``acs-viz`` means."""
 
 
 if __name__ == "__main__":

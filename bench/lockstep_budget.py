@@ -2,7 +2,7 @@
 
     python -m bench.lockstep_budget                  # 3000 ticks, the scheduler places both
     python -m bench.lockstep_budget --cpus same      # server and client on one CPU
-    python -m bench.lockstep_budget --cpus split --ticks 5000 --json budget.json
+    python -m bench.lockstep_budget --cpus split --ticks 5000 --out budget.json
 
 A ``python -m apps.server`` child (through :mod:`bench.traced_server`) serves the 4-UAV
 wargame, one world; this process steps it with :class:`acs_bridge.client.Client` and a fixed
@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where the server and the client run (default: any)")
     p.add_argument("--no-pingpong", action="store_true",
                    help="skip the bare Zenoh ping-pong with the same placement")
-    p.add_argument("--json", metavar="PATH", help="also write the figures as JSON (atomically)")
+    p.add_argument("--out", metavar="PATH", help="also write the figures as JSON (atomically)")
     return p
 
 
@@ -173,8 +173,8 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         print(f"lockstep_budget: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
-    if args.json:
-        write_bytes_atomic(args.json, json.dumps(doc, indent=1).encode())
+    if args.out:
+        write_bytes_atomic(args.out, json.dumps(doc, indent=1).encode())
     print_report(doc)
     return 0
 

@@ -1,6 +1,6 @@
 """Cost per agent-step as the work grows: K worlds x N UAVs of the wargame, in process.
 
-    python -m bench.scaling_bench --json /tmp/scaling.json --plot docs/figures/scaling.png
+    python -m bench.scaling_bench --out /tmp/scaling.json --plot docs/figures/scaling.png
     python -m bench.scaling_bench --worlds 1 256 --agents 4 16 --budget 0.5 --numpy
 
 For each K x N (default K in 1, 16, 256, 1024, 4096 x N in 3, 4, 16, 64) one wargame engine
@@ -293,7 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--memory-mib", type=positive_float, default=None,
                    help="skip a case estimated to need more memory (default: half the "
                    "memory free at the start)")
-    p.add_argument("--json", type=Path, default=None, metavar="PATH",
+    p.add_argument("--out", type=Path, default=None, metavar="PATH",
                    help="write the results to PATH as JSON (atomically)")
     p.add_argument("--plot", type=Path, default=None, metavar="PATH",
                    help="write the log-log plot to PATH as PNG (atomically)")
@@ -304,15 +304,15 @@ def main(argv: list[str] | None = None) -> int:
     """Measure the grid, print the tables and write the JSON and the plot; the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    check_output(parser, "--json", args.json)
+    check_output(parser, "--out", args.out)
     check_output(parser, "--plot", args.plot)
     grid = Grid(tuple(args.worlds), tuple(args.agents), args.budget, args.numpy,
                 args.max_targets or None, args.memory_mib)
     try:
         doc = run_grid(grid, ["python", "-m", "bench.scaling_bench",
                               *(sys.argv[1:] if argv is None else argv)])
-        if args.json is not None:
-            write_json_atomic(args.json, doc)
+        if args.out is not None:
+            write_json_atomic(args.out, doc)
         if args.plot is not None:
             write_plot(doc, args.plot)
     except Exception as exc:  # a failed run says what failed, with a non-zero status

@@ -1,7 +1,7 @@
 """``python -m bench.secure_bench``: the cost of security on the lockstep rate, in one run.
 
     python -m bench.secure_bench                      # 3 rounds of 3 s per variant
-    python -m bench.secure_bench --seconds 5 --rounds 5 --worlds 16 --json secure.json
+    python -m bench.secure_bench --seconds 5 --rounds 5 --worlds 16 --out secure.json
 
 One server (``python -m apps.server``, the 4-UAV wargame, lockstep) and one client stepping it
 with a fixed command, as ``acs-bench``'s lockstep figure (:func:`bench.measure.served`), over
@@ -119,15 +119,15 @@ def main(argv: list[str] | None = None) -> int:
                    help="timed seconds per variant and round")
     p.add_argument("--rounds", type=int_within(1, 65536), default=3, help="rounds of the three")
     p.add_argument("--worlds", type=int_within(1, 65536), default=1, help="K worlds of the server")
-    p.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    p.add_argument("--out", type=Path, default=None, help="also write the figures here")
     args = p.parse_args(argv)
     try:
         doc = summary(measure_rounds(args.worlds, args.seconds, args.rounds), args)
     except Exception as exc:  # a benchmark reports what failed, without a traceback
         print(f"secure_bench: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
-    if args.json is not None:
-        write_json_atomic(args.json, doc)
+    if args.out is not None:
+        write_json_atomic(args.out, doc)
     print_table(doc)
     return 0
 

@@ -16,7 +16,7 @@ samples after ``--warmup`` seconds; for the trainer, after its replay buffer has
 a preallocated buffer's pages are touched as it fills; goal: under 1 MB/min), the slope of
 its per-minute minimum (the floor it comes back to: a leak raises it, the live data of a
 backlog, such as the visualiser's ring and batch while it catches up, does not), and the
-tick rate per minute, and writes everything as JSON with ``--json``. Exits 1 if a process died
+tick rate per minute, and writes everything as JSON with ``--out``. Exits 1 if a process died
 during the run (or the trainer's buffer never filled, so its slope means nothing).
 """
 
@@ -83,8 +83,8 @@ def commands(args: argparse.Namespace, endpoint: str, folder: Path) -> dict[str,
     else:
         out["agent"] = module("apps.agent", *common, "--idle-timeout", "600")
         out["evaluator"] = module("apps.evaluator", *common, "--idle-timeout", "600",
-                                  "--json", str(folder / "eval.json"))
-    out["viz"] = module("apps.viz", *common, "--save", str(folder / "soak.rrd"))
+                                  "--out", str(folder / "eval.json"))
+    out["viz"] = module("apps.viz", *common, "--out", str(folder / "soak.rrd"))
     return out
 
 
@@ -223,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="a trainer and a training agent instead of the evaluator")
     p.add_argument("--buffer-size", type=int, default=DEFAULT_BUFFER,
                    help="the trainer's replay buffer, transitions (--trainer)")
-    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     endpoint = free_loopback_endpoint()
     with tempfile.TemporaryDirectory() as tmp:
@@ -247,8 +247,8 @@ def main(argv: list[str] | None = None) -> int:
         warmups["trainer"] = max(args.warmup, full if full is not None else float("inf"))
     summary = summarise(result["rows"], warmups)
     report(args, result, summary)
-    if args.json is not None:
-        write_json_atomic(args.json, {**vars(args), "json": str(args.json), **result,
+    if args.out is not None:
+        write_json_atomic(args.out, {**vars(args), "out": str(args.out), **result,
                                       **summary})
     failed = result["died"] + (["trainer (replay buffer never full)"]
                                if args.trainer and result["buffer_full_s"] is None else [])

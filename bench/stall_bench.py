@@ -1,7 +1,7 @@
 """Stall benchmark: lockstep speed while one observer is SIGSTOPped, and what it recovers.
 
     python -m bench.stall_bench --stop 20                     # every observer kind in turn
-    python -m bench.stall_bench --stop 20 --kinds evaluator,frame-key --json out.json
+    python -m bench.stall_bench --stop 20 --kinds evaluator,frame-key --out out.json
 
 For each kind of observer, a fresh lockstep server (the 3-UAV wargame, one world) and the
 greedy ``acs-agent`` run as separate processes with that observer attached:
@@ -131,10 +131,10 @@ def observer_command(kind: str, endpoint: str, out: Path,
         extra = ["--frame-key"] if kind == "frame-key" else []
         return module("bench.observer_proc", *common, "--out", str(out), *extra), "ready"
     if kind == "evaluator":
-        return module("apps.evaluator", *common, "--json", str(out),
+        return module("apps.evaluator", *common, "--out", str(out),
                       "--idle-timeout", "600"), "evaluator: listening"
     if kind == "viz":
-        return module("apps.viz", *common, "--save", str(out), "--nice", "0"), \
+        return module("apps.viz", *common, "--out", str(out), "--nice", "0"), \
             "acs-viz: following"
     return module("apps.trainer", *common, "--out", str(out), "--progress-every",
                   "1", *TRAINER_SETS), "trainer"
@@ -220,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--kinds", default=",".join(KINDS), help=f"some of {','.join(KINDS)}")
     p.add_argument("--history-frames", type=int, default=None,
                    help="the server's --history-frames (default: the server's default)")
-    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
     unknown = set(kinds) - set(KINDS)
@@ -234,8 +234,8 @@ def main(argv: list[str] | None = None) -> int:
             result = run_kind(kind, args.warm, args.stop, Path(folder), extra)
             results.append(result)
             print(line(result, args.stop), flush=True)
-    if args.json is not None:
-        write_json_atomic(args.json, {"stop_s": args.stop, "warm_s": args.warm,
+    if args.out is not None:
+        write_json_atomic(args.out, {"stop_s": args.stop, "warm_s": args.warm,
                                       "results": results})
     return 0
 

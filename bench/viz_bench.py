@@ -1,7 +1,7 @@
 """Visualiser benchmark: lockstep with and without ``acs-viz`` attached, and its logging rate.
 
     python -m bench.viz_bench                       # about a minute on 2 cores
-    python -m bench.viz_bench --quick --json /tmp/viz.json
+    python -m bench.viz_bench --quick --out /tmp/viz.json
 
 One ``python -m apps.server`` child serves the 4-UAV wargame (one world); this process drives
 it in lockstep with a fixed command. Each round has three phases of ``--seconds``: no
@@ -11,7 +11,7 @@ publishing the viewer copy, without any viewer work); and an ``acs-viz`` child r
 temporary .rrd. Then the
 visualiser's own pipeline (decode + batch + Rerun logging to a file, flushed) is timed in
 process on frames recorded from the server, at several batch sizes: the ticks per second it
-can log. Prints a table and a markdown section; ``--json`` writes the figures.
+can log. Prints a table and a markdown section; ``--out`` writes the figures.
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ class VizChild:
 
     def __init__(self, endpoint: str, save: Path, extra: tuple[str, ...] = ()) -> None:
         self.child = Child(module("apps.viz", "--sim", SIM, "--connect", endpoint,
-                                  "--save", str(save), "--timeout", str(READY_TIMEOUT_S),
+                                  "--out", str(save), "--connect-timeout", str(READY_TIMEOUT_S),
                                   *extra), stream="stderr")
         self.popen = self.child.popen
         try:
@@ -196,7 +196,7 @@ def markdown(doc: dict[str, Any]) -> str:
         f"| without visualiser | {doc['lockstep_steps_per_s_without_viz']:,.0f} |",
         f"| a bare `monitor` subscriber (reads nothing) | "
         f"{doc['lockstep_steps_per_s_bare_monitor_subscriber']:,.0f} |",
-        f"| with `acs-viz --save` attached | {doc['lockstep_steps_per_s_with_viz']:,.0f} |",
+        f"| with `acs-viz --out` attached | {doc['lockstep_steps_per_s_with_viz']:,.0f} |",
         f"| slowdown with `acs-viz` | {doc['viz_slowdown_percent']:.1f} % (goal: under 5 %) |",
         f"| slowdown with the bare subscriber | "
         f"{doc['bare_subscriber_slowdown_percent']:.1f} % |", "",
@@ -216,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rounds", type=int, default=3, help="without/with rounds")
     p.add_argument("--frames", type=int, default=4000, help="frames for the logging rate")
     p.add_argument("--quick", action="store_true", help="tiny run (1 round, 1 s, 300 frames)")
-    p.add_argument("--json", type=Path, default=None, help="write the figures here")
+    p.add_argument("--out", type=Path, default=None, help="write the figures here")
     p.add_argument("--bare-subscriber", metavar="ENDPOINT", default=None,
                    help=argparse.SUPPRESS)  # internal: the bare-subscriber child
     return p
@@ -238,8 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps({k: v for k, v in doc.items() if k != "rounds"}, indent=2))
     print()
     print(markdown(doc))
-    if args.json is not None:
-        args.json.write_text(json.dumps(doc, indent=2) + "\n")
+    if args.out is not None:
+        args.out.write_text(json.dumps(doc, indent=2) + "\n")
     return 0
 
 

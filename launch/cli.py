@@ -72,9 +72,14 @@ def command_parser(prog: str, doc: str | None, **kwargs: object) -> argparse.Arg
                                    formatter_class=HelpFormatter, **kwargs)
 
 
+def default_sim() -> str:
+    """The simulation id when ``--sim`` is not given: :data:`SIM_ENV`, else :data:`DEFAULT_SIM`."""
+    return os.environ.get(SIM_ENV) or DEFAULT_SIM
+
+
 def add_sim(parser: argparse.ArgumentParser, what: str = "the simulation") -> None:
     """``--sim``: the simulation id (env :data:`SIM_ENV`, else :data:`DEFAULT_SIM`)."""
-    parser.add_argument("--sim", default=os.environ.get(SIM_ENV) or DEFAULT_SIM, metavar="ID",
+    parser.add_argument("--sim", default=default_sim(), metavar="ID",
                         help=f"id of {what}, the <sim> of acs/<sim>/... (env {SIM_ENV}; "
                         f"default: {DEFAULT_SIM})")
 

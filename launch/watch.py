@@ -20,7 +20,7 @@ POLL_S = 0.1
 """Seconds between two looks at the children."""
 
 SERVER_IDLE_EXIT_S = 60
-"""``acs-server --idle-exit`` the launchers give their server: should the launcher and its
+"""``acs-server --idle-timeout`` the launchers give their server: should the launcher and its
 other children vanish without the server being told (the parent-death signal is Linux-only),
 the server exits after this many seconds without a client."""
 

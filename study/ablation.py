@@ -1,18 +1,22 @@
-"""Issue 13, part 2: the ablation of what makes a learned policy avoid the radars.
+"""The ablation of what makes a learned policy avoid the radars, read from
+``results/ablation.toml``.
 
-Every row is a :class:`~study.reproduce.Run` of MADDPG with the reproduction's
-settings (:data:`~study.reproduce.TRAIN_SETTINGS`) plus the ``--set`` items of one
-:class:`Variant`, trained on the same wall-clock budget; ``acs-results --ablation`` runs and
-records the missing ones (``results/<scenario><N>-maddpg-<variant>-s<seed>/``), and
-:func:`ablation_section` renders their table. Variant records are kept out of the Table-1
-sections; the full runs compete with Table 1's for shipping
-(:func:`~study.reproduce.ship_best`: the best success rate of each task is flown by
-the main job).
+Every row is a :class:`~study.reproduce.Run` of MADDPG with the reproduction's settings
+(:data:`~study.reproduce.TRAIN_SETTINGS`) plus the ``sets`` of one :class:`Variant` (each a
+``KEY=VALUE`` of ``acs-train --set``: a hyperparameter or a flight option), trained on the
+same wall-clock budget; ``acs-results --ablation`` runs and records the missing ones
+(``results/<scenario><N>-maddpg-<variant>-s<seed>/``), and :func:`ablation_section` renders
+their table. Variant records are kept out of the Table-1 sections; the full runs compete with
+Table 1's for shipping (:func:`~study.reproduce.ship_best`: the best success rate of each task
+is flown by the main job). The rows, their budgets and which are trained in full are data,
+in the TOML file; nothing here lists them.
 """
 
 from __future__ import annotations
 
+import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 
 from study.reproduce import EVAL_EPISODES, Run
 
@@ -26,73 +30,33 @@ class Variant:
     change: str
     """What differs from the reproduction's settings, for the table."""
     sets: tuple[str, ...] = ()
-    """``KEY=VALUE`` hyperparameter overrides (``acs-train --set``)."""
+    """``KEY=VALUE`` overrides of hyperparameters or flight options (``acs-train --set``)."""
     scenario_file: str = ""
     """A scenario file with other reward weights to train on ("": the built-in one)."""
 
 
-NO_DISTANCE = "study/scenarios/wargame-no-distance.toml"
-"""The wargame with the per-step distance term made negligible (``distance_scale_m`` 1e7)
-and the progress term kept at 10 per km (``progress_weight`` 1e5): the reward then prices a
-detection step at 3 steps of progress instead of a fraction of the distance term."""
+ABLATION_FILE = Path(__file__).resolve().parent.parent / "results" / "ablation.toml"
+"""The ablation's rows, budgets and full runs."""
 
-ROUTE = "study/scenarios/wargame-route.toml"
-"""The wargame with the distance and progress terms measured along radar-free routes
-(``[reward] route_distance``, ``sim_server/route_field.py``) instead of the straight line."""
 
-AVOID = "study/scenarios/wargame-avoid.toml"
-"""Radar avoidance made local: the no-distance reward, a detection penalty of 5 and a
-``proximity_penalty`` of 5 within 500 m beyond each radar's range."""
+def _load(path: Path = ABLATION_FILE) -> dict:
+    with path.open("rb") as f:
+        data = tomllib.load(f)
+    return data
 
-VARIANTS = (
-    Variant("base", "none: the reproduction's settings (batch 256, an update every 2 ticks)"),
-    Variant("repeat4", "a decision every 4 ticks (`action_repeat=4`)", ("action_repeat=4",)),
-    Variant("demo4-bc1", "4 of 32 worlds flown by the planner + behaviour cloning, weight 1",
-            ("demo_worlds=4", "bc_weight=1.0")),
-    Variant("demo8-bc10", "8 of 32 planner worlds + behaviour cloning, weight 10",
-            ("demo_worlds=8", "bc_weight=10.0")),
-    Variant("nodist", "reward without the distance term (`wargame-no-distance.toml`)",
-            scenario_file=NO_DISTANCE),
-    Variant("nodist-repeat4", "nodist + a decision every 4 ticks", ("action_repeat=4",),
-            NO_DISTANCE),
-    Variant("nodist-demo8-bc10", "nodist + demo8-bc10", ("demo_worlds=8", "bc_weight=10.0"),
-            NO_DISTANCE),
-    Variant("route", "distance and progress measured along radar-free routes "
-            "(`wargame-route.toml`)", scenario_file=ROUTE),
-    Variant("avoid", "nodist, a detection step costs 5, radars repel from 500 m beyond their "
-            "range (`wargame-avoid.toml`)", scenario_file=AVOID),
-    Variant("shield", "headings shielded from the radars' range + 250 m "
-            "(`shield_margin_m=250`, agents/pilots/shield.py)",
-            ("shield_margin_m=250", "shield_version=1")),
-    Variant("shield2", "shield version 2: also judges the heading flown this tick, and a "
-            "path may reach a target near a radar (`shield_version=2`)",
-            ("shield_margin_m=250", "shield_version=2")),
-    Variant("shield2-gamma99", "shield2 + discount 0.99 (a horizon of ~100 s, not ~20 s)",
-            ("shield_margin_m=250", "shield_version=2", "gamma=0.99")),
-    Variant("shield2-repeat4", "shield2 + a decision every 4 ticks (`action_repeat=4`)",
-            ("shield_margin_m=250", "shield_version=2", "action_repeat=4")),
-    Variant("shield2-home1000", "shield2 + terminal homing: within 1 km of its nearest unfound "
-            "target a UAV flies straight at it (`homing_m=1000`, agents/pilots/homing.py)",
-            ("shield_margin_m=250", "shield_version=2", "homing_m=1000")),
-    Variant("shield2-home1500", "shield2 + terminal homing within 1.5 km (`homing_m=1500`)",
-            ("shield_margin_m=250", "shield_version=2", "homing_m=1500")),
-)
+
+_DATA = _load()
+VARIANTS = tuple(Variant(v["name"], v["change"], tuple(v.get("sets", ())),
+                         v.get("scenario_file", "")) for v in _DATA["variant"])
 """The screening rows, in the order of the table."""
-
-FULL = ("demo4-bc1", "route", "avoid", "shield", "shield2", "shield2-gamma99", "shield2-repeat4",
-        "shield2-home1000", "shield2-home1500")
-"""The variants trained on the full budget with 3 seeds: ``demo4-bc1`` had the most arrivals
-in the first screening; ``route``, ``avoid`` and ``shield`` came after it (docs/training.md,
-Fifth round), ``shield2`` and its two longer horizons after those (Sixth round), and
-``shield2-home1000`` and (for 4 UAVs, whose UAVs are farther from their targets)
-``shield2-home1500`` after the orbits found in the Seventh."""
-
-SCREEN_MINUTES = 6.0
+FULL = tuple(_DATA["full"])
+"""The variants trained on the full budget with 3 seeds (why each: the file's comments)."""
+SCREEN_MINUTES = float(_DATA["screen_minutes"])
 """Budget of each screening row."""
-SCREEN_EPISODES = 200
+SCREEN_EPISODES = int(_DATA["screen_episodes"])
 """Evaluation episodes of each screening row."""
-FULL_MINUTES = 30.0
-"""Budget of each full run (the issue's limit)."""
+FULL_MINUTES = float(_DATA["full_minutes"])
+"""Budget of each full run."""
 
 
 def variant(name: str) -> Variant:

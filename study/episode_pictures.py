@@ -15,7 +15,7 @@ same commands the evaluation sent.
 
 The policies fly a server started for the purpose (``sim_server`` as a child process in
 lockstep, on a free loopback endpoint), through the gateway like every agent: ``agents``
-never imports the engine. :func:`fly_episodes` takes any backend with the client's surface
+never imports the engine. :func:`record_tracks` takes any backend with the client's surface
 (:class:`~acs_bridge.pettingzoo_env.Backend`), so an in-process
 :class:`~acs_bridge.local.LocalBackend` flies the same episodes in tests.
 
@@ -147,7 +147,7 @@ def add_step(track: EpisodeTrack, frame: Frame, agents: tuple[str, ...]) -> None
             track.arrivals.append(Sighting(step, agents.index(event["uav"]), event["target"]))
 
 
-def fly_episodes(backend: Backend, policy: FramePolicy, episodes: int,
+def record_tracks(backend: Backend, policy: FramePolicy, episodes: int,
                  seed: int = EVAL_SEED, max_steps: int | None = None) -> list[EpisodeTrack]:
     """Reset ``backend`` with ``seed`` and fly ``policy`` until worlds 0..``episodes``-1 have
     each finished their first episode (or ``max_steps`` steps, which leaves the unfinished
@@ -180,12 +180,9 @@ def policy_for(spec: str, info: EngineInfo) -> tuple[FramePolicy, str]:
     if spec == "planner":
         return RadarAwarePlanner(info), "scripted, knows the layout"
     learned = LearnedPolicy.from_checkpoint(spec, info)
-    hp = learned.learner.hparams
-    how = (f"radar shield {hp.shield_version}, {hp.shield_margin_m:g} m margin"
-           if hp.shield_margin_m > 0 else "no shield")
-    if hp.homing_m > 0:
-        how += f", homing {hp.homing_m:g} m"
-    return with_options(learned, info, train=False), f"{ALGO_NAMES.get(hp.algo, hp.algo)}, {how}"
+    algo = learned.learner.hparams.algo
+    how = learned.flight.describe()
+    return with_options(learned, info, train=False), f"{ALGO_NAMES.get(algo, algo)}, {how}"
 
 
 def default_rows(policies: Path) -> list[tuple[str, str]]:
@@ -211,7 +208,7 @@ def served(worlds: int, seed: int = EVAL_SEED) -> Iterator[Client]:
     endpoint = free_loopback_endpoint()
     server = start(module("apps.server", "--listen", endpoint, "--sim", SIM, "--scenario", SCENARIO,
         "--agents", str(AGENTS), "--worlds", str(worlds), "--seed", str(seed),
-        "--command-timeout", "60", "--idle-exit", str(SERVER_IDLE_EXIT_S),
+        "--command-timeout", "60", "--idle-timeout", str(SERVER_IDLE_EXIT_S),
         "--log-level", "WARNING"))
     clients: list[Client] = []
 
@@ -242,7 +239,7 @@ def fly_rows(specs: list[tuple[str, str]], episodes: int, worlds: int = EVAL_WOR
         for title, spec in specs:
             policy, how = policy_for(spec, client.info.engine)
             rows.append((f"{title}\n({how})",
-                         fly_episodes(client, policy, episodes, seed, max_steps)))
+                         record_tracks(client, policy, episodes, seed, max_steps)))
     return rows
 
 

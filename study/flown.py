@@ -1,25 +1,28 @@
 """Checkpoints flown with other flight options than they were trained with, recorded like runs.
 
-A :class:`FlownRun` takes the final checkpoint of an earlier run (``source``), writes a copy
-whose hyperparameters carry the radar shield (and terminal homing, ``homing_m``) it is to be
-flown with (weights unchanged:
-``python -m study.shield_probe --save``), and evaluates the copy with ``acs-eval`` over the
-same 1000 episodes as every run. Its record goes to ``results/<name>/`` (``run.json`` names
-the ``source`` and the ``flight`` options, for the "Flown" table of docs/results.md); the copy
-stays in ``runs/results/<name>/policy.pt``, where :func:`~study.reproduce.ship_best`
-finds it like any run's checkpoint. No training is involved, so the training budget is the
-source's.
+The runs are data: ``results/flown.toml`` lists each group (the source run's group and seeds,
+the shield and homing it is flown with, and why). A :class:`FlownRun` evaluates the final
+checkpoint of an earlier run (``source``) with ``acs-eval --flight actor`` plus its flight
+flags over the same 1000 episodes as every run; its record goes to ``results/<name>/``
+(``run.json`` names the ``source`` and the ``flight`` options, for the "Flown" table of
+docs/results.md). For shipping, :func:`execute_flown` also writes a copy of the checkpoint
+that records those flight options (:func:`~agents.learn.checkpoint.save_checkpoint`, weights
+unchanged) to ``runs/results/<name>/policy.pt``, where :func:`~study.reproduce.ship_best`
+finds it like any run's checkpoint, so ``acs-agent --flight trained`` flies it as evaluated.
+No training is involved, so the training budget is the source's.
 """
 
 from __future__ import annotations
 
 import json
 import shlex
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.pilots.shield import LOOKAHEAD_M
+from agents.learn.checkpoint import load_checkpoint, save_checkpoint
+from agents.learn.flight import LOOKAHEAD_M, FlightOptions
 from study.reproduce import (
     EVAL_EPISODES,
     EVAL_WORLDS,
@@ -30,20 +33,11 @@ from study.reproduce import (
     run_logged,
 )
 
+FLOWN_FILE = Path(__file__).resolve().parent.parent / "results" / "flown.toml"
+"""The flown groups, in the order of the table."""
 SHIELD_MARGIN_M = 250.0
-"""The margin every flown run's shield keeps (as the ``shield`` variants were trained with)."""
-SHORT_LOOKAHEAD_M = 450.0
-"""The shorter look-ahead tried (the best of 300-1300 m in an in-process probe of 200
-episodes: docs/training.md, Sixth round)."""
-
-HOMING_RADII_M = (500.0, 1000.0)
-"""The terminal homing radii flown on trained checkpoints: 500 m (the UAV must bring itself
-within 200 m of the sensing range) and 1 km."""
-WIDE_HOMING_M = 2000.0
-"""The widest homing radius flown, on the 4-UAV Table-1 policy only."""
-FOUR_UAV_HOMING_M = 1500.0
-"""The homing radius the 4-UAV runs trained with 1 km of it are flown with (in process, 200
-episodes, seed 0: 82 % success at 1 km, 96.5 % at 1.5 km, 98.5 % at 2 km)."""
+"""The margin a flown run's shield keeps unless its entry says otherwise (as the ``shield``
+variants were trained with)."""
 
 
 @dataclass(frozen=True)
@@ -58,11 +52,13 @@ class FlownRun:
     agents: int
     algo: str
     shield_version: int
-    """The shield it is flown with (``Hyperparameters.shield_version``)."""
+    """The shield it is flown with (``FlightOptions.shield_version``)."""
     lookahead_m: float = LOOKAHEAD_M
-    """The shield's look-ahead (``Hyperparameters.shield_lookahead_m``)."""
+    """The shield's look-ahead (``FlightOptions.shield_lookahead_m``)."""
     homing_m: float = 0.0
-    """Terminal homing radius (``Hyperparameters.homing_m``; 0: off)."""
+    """Terminal homing radius (``FlightOptions.homing_m``; 0: off)."""
+    margin_m: float = SHIELD_MARGIN_M
+    """The shield's margin (``FlightOptions.shield_margin_m``)."""
 
     @property
     def source(self) -> str:
@@ -82,60 +78,48 @@ class FlownRun:
         return f"{self.group}-s{self.seed}"
 
     @property
+    def options(self) -> FlightOptions:
+        """The flight options it is flown with (the actor's decision interval aside)."""
+        return FlightOptions(shield_margin_m=self.margin_m, shield_version=self.shield_version,
+                             shield_lookahead_m=self.lookahead_m, homing_m=self.homing_m)
+
+    @property
     def flight(self) -> dict[str, float]:
-        """The flight options it adds to the source's hyperparameters."""
-        flight = {"shield_margin_m": SHIELD_MARGIN_M, "shield_version": self.shield_version}
-        if self.lookahead_m != LOOKAHEAD_M:
-            flight["shield_lookahead_m"] = self.lookahead_m
-        if self.homing_m:
-            flight["homing_m"] = self.homing_m
-        return flight
+        """The flight options, as recorded in ``run.json`` (those that differ from the
+        defaults, the shield's version always)."""
+        return self.options.to_dict()
 
-    def save_command(self, checkpoint: Path) -> list[str]:
-        """The command that writes the shielded copy of ``checkpoint``."""
-        return ["python", "-m", "study.shield_probe", str(checkpoint),
-                "--save", str(RUNS_DIR / self.name / "policy.pt"),
-                "--margins", f"{SHIELD_MARGIN_M:g}", "--shield-version", str(self.shield_version),
-                *(["--lookahead", f"{self.lookahead_m:g}"] if self.lookahead_m != LOOKAHEAD_M
-                  else []),
-                *(["--homing", f"{self.homing_m:g}"] if self.homing_m else [])]
-
-    def eval_command(self) -> list[str]:
-        """The ``acs-eval`` command line of the shielded copy."""
-        return ["acs-eval", str(RUNS_DIR / self.name / "policy.pt"),
+    def eval_command(self, checkpoint: Path) -> list[str]:
+        """The ``acs-eval`` command line flying ``checkpoint`` with the run's options."""
+        o = self.options
+        flags = ["--flight", "actor", "--shield", f"{o.shield_margin_m:g}",
+                 "--shield-version", str(o.shield_version),
+                 "--shield-lookahead", f"{o.shield_lookahead_m:g}"]
+        if o.homing_m:
+            flags += ["--homing", f"{o.homing_m:g}"]
+        return ["acs-eval", str(checkpoint), *flags,
                 "--episodes", str(EVAL_EPISODES), "--worlds", str(EVAL_WORLDS),
-                "--json", str(RUNS_DIR / self.name / "eval.json"), "--label", self.name]
+                "--out", str(RUNS_DIR / self.name / "eval.json"), "--label", self.name]
 
 
-def flown_runs() -> list[FlownRun]:
-    """The flown rows: the 3-UAV Table-1 MADDPG policy (trained without a shield) behind
-    shield version 1; version 2 on the 3-UAV runs trained with version 1 (seeds 0-2) and on
-    the Table-1 MADDPG policies of both tasks; version 2 with the shorter look-ahead on the
-    3-UAV Table-1 policy and on the runs trained with version 2 (seeds 0-2); and with
-    terminal homing: each radius of :data:`HOMING_RADII_M` on the 3-UAV runs trained with
-    version 2 (seeds 0-2), 1 km on the 3-UAV Table-1 policy, 1 and 2 km on the 4-UAV Table-1
-    policy, 1 km on the 4-UAV run trained with version 2, and 1.5 km on the 4-UAV runs
-    trained with version 2 and 1 km of homing (seeds 0-2)."""
-    runs = [FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 1)]   # the first shield
-    runs += [FlownRun("wargame3-maddpg-shield-full", seed, "wargame", 3, "maddpg", 2)
-             for seed in (0, 1, 2)]
-    runs.append(FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2))
-    runs.append(FlownRun("wargame4-maddpg", 0, "wargame", 4, "maddpg", 2))
-    runs.append(FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2, SHORT_LOOKAHEAD_M))
-    runs += [FlownRun("wargame3-maddpg-shield2-full", seed, "wargame", 3, "maddpg", 2,
-                      SHORT_LOOKAHEAD_M) for seed in (0, 1, 2)]
-    for radius in HOMING_RADII_M:   # + terminal homing (Seventh round)
-        runs += [FlownRun("wargame3-maddpg-shield2-full", seed, "wargame", 3, "maddpg", 2,
-                          SHORT_LOOKAHEAD_M, radius) for seed in (0, 1, 2)]
-    runs.append(FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2, SHORT_LOOKAHEAD_M,
-                         HOMING_RADII_M[1]))
-    runs += [FlownRun("wargame4-maddpg", 0, "wargame", 4, "maddpg", 2, homing_m=radius)
-             for radius in (*HOMING_RADII_M[1:], WIDE_HOMING_M)]
-    runs.append(FlownRun("wargame4-maddpg-shield2-full", 0, "wargame", 4, "maddpg", 2,
-                         homing_m=HOMING_RADII_M[1]))
-    runs += [FlownRun("wargame4-maddpg-shield2-home1000-full", seed, "wargame", 4, "maddpg", 2,
-                      homing_m=FOUR_UAV_HOMING_M) for seed in (0, 1, 2)]
-    return runs
+def flown_runs(path: Path = FLOWN_FILE) -> list[FlownRun]:
+    """Every flown run of ``results/flown.toml``, one per group and seed, in file order."""
+    with path.open("rb") as f:
+        groups = tomllib.load(f)["flown"]
+    return [FlownRun(g["source"], seed, g["scenario"], g["agents"], g["algo"],
+                     g["shield_version"], float(g.get("shield_lookahead_m", LOOKAHEAD_M)),
+                     float(g.get("homing_m", 0.0)), float(g.get("shield_margin_m",
+                                                               SHIELD_MARGIN_M)))
+            for g in groups for seed in g["seeds"]]
+
+
+def write_flown_copy(source: Path, out: Path, run: FlownRun) -> Path:
+    """Write ``source``'s checkpoint to ``out`` with the flight options ``run`` flies it
+    with (its decision interval kept; weights and hyperparameters unchanged)."""
+    ckpt = load_checkpoint(source)
+    flight = run.options.replace(action_repeat=ckpt.flight.action_repeat)
+    return save_checkpoint(out, ckpt.learner, ckpt.hparams,
+                           {**ckpt.meta, "flown_from": str(source)}, flight)
 
 
 def source_checkpoint(run: FlownRun, policies: Path = POLICIES_DIR) -> Path:
@@ -153,12 +137,14 @@ def source_checkpoint(run: FlownRun, policies: Path = POLICIES_DIR) -> Path:
 
 
 def execute_flown(run: FlownRun, results: Path = RESULTS_DIR) -> dict[str, Any]:
-    """Write the shielded copy of the source's checkpoint, evaluate it, and record it under
-    ``results/<name>/``; returns the evaluation. ``RuntimeError`` if a step fails."""
+    """Evaluate the source's checkpoint flown with the run's options, record it under
+    ``results/<name>/`` and write the copy to ship; returns the evaluation.
+    ``RuntimeError`` if a step fails."""
     log = RUNS_DIR / run.name / "reproduce.log"
-    save = run.save_command(source_checkpoint(run))
-    run_logged(save, log, f"{run.name}: shielded copy")
-    wall_s = run_logged(run.eval_command(), log, f"{run.name}: acs-eval")
+    source = source_checkpoint(run)
+    command = run.eval_command(source)
+    wall_s = run_logged(command, log, f"{run.name}: acs-eval")
+    write_flown_copy(source, RUNS_DIR / run.name / "policy.pt", run)
     record = results / run.name
     record.mkdir(parents=True, exist_ok=True)
     source_record = results / run.source / "run.json"
@@ -168,5 +154,5 @@ def execute_flown(run: FlownRun, results: Path = RESULTS_DIR) -> dict[str, Any]:
         "scenario": run.scenario, "agents": run.agents, "algo": run.algo, "seed": run.seed,
         "source": run.source, "flight": run.flight, "source_train_wall_s": trained_s,
         "eval_wall_s": round(wall_s, 1),
-        "eval_command": f"{shlex.join(save)} && {shlex.join(run.eval_command())}"},
+        "eval_command": shlex.join(command)},
         RUNS_DIR / run.name / "eval.json")

@@ -15,7 +15,7 @@ from agents.evaluation.metrics import EpisodeTracker, summarise
 from agents.pilots.decisions import FramePolicy
 
 
-def fly_episodes(backend: LocalBackend, policy: FramePolicy, episodes: int, seed: int,
+def summary_in_process(backend: LocalBackend, policy: FramePolicy, episodes: int, seed: int,
                  finished: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Summary of the first ``episodes`` episodes ``policy`` flies on ``backend`` from a
     reset with layout ``seed``; ``finished(n)``, when given, hears each frame's count of

@@ -103,7 +103,7 @@ class Run:
         return ["acs-eval", str(RUNS_DIR / self.name / "policy.pt"),
                 *(["--scenario", self.scenario] if self.scenario_file else []),
                 "--episodes", str(self.eval_episodes), "--worlds", str(EVAL_WORLDS),
-                "--json", str(RUNS_DIR / self.name / "eval.json"), "--label", self.name]
+                "--out", str(RUNS_DIR / self.name / "eval.json"), "--label", self.name]
 
 
 def default_runs(minutes: float = 12.0, spread_minutes: float = 5.0) -> list[Run]:
@@ -213,7 +213,7 @@ def transfer_command(source: str, engine: str) -> list[str]:
     """The ``acs-eval`` command that flies run ``source``'s checkpoint on ``engine``."""
     return ["acs-eval", str(RUNS_DIR / source / "policy.pt"), "--engine", engine,
             "--clamp-speed", "--episodes", str(EVAL_EPISODES), "--worlds", "8",
-            "--json", str(RUNS_DIR / f"{source}-on-{engine}" / "eval.json"),
+            "--out", str(RUNS_DIR / f"{source}-on-{engine}" / "eval.json"),
             "--label", f"{source} on {engine}"]
 
 

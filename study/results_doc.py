@@ -351,6 +351,11 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     if tail:
         parts.append(tail.strip())
     parts.append("## Exact commands")
+    parts.append("As each run was started, from its `run.json`. Flags renamed since then: "
+                 "`--json` and `--save` are `--out`, `--idle-exit` is `--idle-timeout`, "
+                 "`--no-bar` is still accepted, and flight options given with `--set` "
+                 "(`shield_margin_m`, `homing_m`, `action_repeat`, ...) are now flight "
+                 "options beside the hyperparameters (docs/training.md).")
     for record in records:
         parts.append(f"- `{record.name}`: `{record.run['train_command']}` then "
                      f"`{record.run['eval_command']}`" if "train_command" in record.run

@@ -86,5 +86,5 @@ def Proc(*args: str) -> Child:  # noqa: N802 - reads as the class it returns
 
 def viz_args(sim: str, endpoint: str, save: Path, *extra: str) -> list[str]:
     """Command line of ``acs-viz`` (as a module, so no console script on PATH is needed)."""
-    return ["-m", "apps.viz", "--sim", sim, "--connect", endpoint, "--save", str(save),
+    return ["-m", "apps.viz", "--sim", sim, "--connect", endpoint, "--out", str(save),
             "--nice", "0", *extra]

@@ -36,7 +36,7 @@ def run_bench(*args: str) -> subprocess.CompletedProcess:
 
 def test_quick_run_reports_every_figure(tmp_path: Path) -> None:
     out = tmp_path / "bench.json"
-    proc = run_bench("--quick", "--cpus", "same", "--json", str(out))
+    proc = run_bench("--quick", "--cpus", "same", "--out", str(out))
     doc = json.loads(out.read_text())
     assert proc.returncode == 0, (doc.get("missing"), proc.stderr[-4000:])
     assert doc["missing"] == {} and doc["exit_status"] == 0
@@ -61,7 +61,7 @@ def test_quick_run_reports_every_figure(tmp_path: Path) -> None:
     (("--seconds", "nan"), "--seconds"),
     (("--worlds", "0"), "--worlds"),
     (("--worlds", "many"), "--worlds"),
-    (("--json", "/nonexistent-folder/bench.json"), "does not exist"),
+    (("--out", "/nonexistent-folder/bench.json"), "does not exist"),
     (("--frobnicate",), "unrecognized arguments"),
     (("--cpus", "all"), "--cpus"),
 ])

@@ -51,7 +51,7 @@ def poison(monkeypatch: pytest.MonkeyPatch, *modules: str) -> None:
 def run_main(tmp_path: Path, capsys: pytest.CaptureFixture[str], *flags: str
              ) -> tuple[int, dict[str, Any], str, str]:
     out = tmp_path / "bench.json"
-    status = acs_bench.main(["--quick", "--seconds", "0.01", "--json", str(out), *flags])
+    status = acs_bench.main(["--quick", "--seconds", "0.01", "--out", str(out), *flags])
     captured = capsys.readouterr()
     return status, json.loads(out.read_text()), captured.out, captured.err
 

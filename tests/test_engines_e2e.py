@@ -59,7 +59,7 @@ def test_acs_train_and_acs_eval_run_on_it_unchanged(case: Case, tmp_path: Path) 
     assert ckpt.meta["engine"] == case.engine and ckpt.learner.updates >= 20
     report = tmp_path / "eval.json"
     done = subprocess.run([sys.executable, "-m", "apps.eval", str(out / "policy.pt"),
-                           "--episodes", "4", "--worlds", "2", "--json", str(report)],
+                           "--episodes", "4", "--worlds", "2", "--out", str(report)],
                           capture_output=True, text=True, timeout=90)
     assert done.returncode == 0, done.stderr + done.stdout
     data = json.loads(report.read_text())

@@ -23,7 +23,7 @@ def flown() -> tuple[list[ep.EpisodeTrack], LocalBackend]:
     backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=3), n_worlds=2))
     policy, how = ep.policy_for("planner", backend.info.engine)
     assert how.startswith("scripted")
-    return ep.fly_episodes(backend, policy, 1, max_steps=STEPS), backend
+    return ep.record_tracks(backend, policy, 1, max_steps=STEPS), backend
 
 
 def test_an_episode_records_tracks_layout_and_events(flown) -> None:
@@ -62,7 +62,7 @@ def test_checkpoints_fly_with_their_options(flown) -> None:
     shielded, how = ep.policy_for(best, info)
     assert isinstance(shielded, RadarShield) and "radar shield" in how
     plain, how = ep.policy_for(old, info)
-    assert not isinstance(plain, RadarShield) and how == "MADDPG, no shield"
+    assert not isinstance(plain, RadarShield) and how == "MADDPG, the actor alone"
 
 
 @pytest.mark.parametrize("argv", [["--episodes", "0"], ["--episodes", "x"], ["--bogus"],

@@ -24,7 +24,7 @@ def test_the_report_lists_the_first_records_and_the_stream_has_every_one(
     server.wait_line("serving")
     procs.append(evaluator := Proc("-m", "apps.evaluator", "--sim", "cap", "--connect",
                                    endpoint, "--episodes", "6", "--keep-episodes", "2",
-                                   "--episodes-jsonl", str(stream), "--json", str(report)))
+                                   "--episodes-jsonl", str(stream), "--out", str(report)))
     procs.append(Proc("-m", "apps.agent", "--sim", "cap", "--connect", endpoint,
                       "--log-level", "WARNING"))
     assert evaluator.popen.wait(timeout=DEADLINE_S) == 0, evaluator.seen

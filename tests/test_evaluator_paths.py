@@ -9,7 +9,7 @@ import pytest
 from apps import evaluator
 
 
-@pytest.mark.parametrize("flag", ["--json", "--episodes-jsonl"])
+@pytest.mark.parametrize("flag", ["--out", "--episodes-jsonl"])
 def test_an_unwritable_output_is_refused_at_once(flag: str, tmp_path: Path, capsys) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("")

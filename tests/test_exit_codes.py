@@ -3,7 +3,7 @@
 Each case is the reported failure rerun as a user would (real processes, real Zenoh): a killed
 trainer under ``acs-train``, a checkpoint with flipped bytes or NaN weights under ``acs-eval``
 and ``acs-demo``, an agent whose every command is refused, an evaluator that saw too few
-episodes, and ``acs-server --idle-exit``. Every wait has a deadline; none is a sleep.
+episodes, and ``acs-server --idle-timeout``. Every wait has a deadline; none is a sleep.
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ def test_acs_eval_stops_everything_when_the_agent_fails_on_a_nan_policy(tmp_path
     path = nan_checkpoint(SHIPPED, tmp_path / "nan" / "policy.pt")
     report = tmp_path / "eval.json"
     done, took = _run(module("apps.eval", str(path), "--episodes", "2", "--worlds", "1",
-                             "--json", str(report)))
+                             "--out", str(report)))
     assert done.returncode == 1, done.stdout + done.stderr
     assert "policy produced a non-finite speed" in done.stderr         # the agent's error
     assert "the agent exited with status 1 before the evaluator was done" in done.stderr
@@ -152,12 +152,12 @@ def test_the_evaluator_fails_without_episodes_and_marks_a_short_report(tiny: Pat
     try:
         none = tmp_path / "none.json"
         done, _ = _run(module("apps.evaluator", *common, "--episodes", "3",
-                              "--idle-timeout", "1", "--json", str(none)))
+                              "--idle-timeout", "1", "--out", str(none)))
         assert done.returncode == 1 and not none.exists(), done.stderr
         assert "no episode evaluated" in done.stderr
         short = tmp_path / "short.json"
         evaluator = start(module("apps.evaluator", *common, "--episodes", "50",
-                                 "--idle-timeout", "2", "--json", str(short)),
+                                 "--idle-timeout", "2", "--out", str(short)),
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         wait_for_line(evaluator, "evaluator: listening", timeout_s=30)
         _fly(endpoint, ticks=70)   # 3 episodes of 20 steps, then silence
@@ -176,7 +176,7 @@ def test_the_evaluator_fails_without_episodes_and_marks_a_short_report(tiny: Pat
 
 def test_the_server_exits_after_idle_exit_seconds_without_a_client() -> None:
     endpoint = free_loopback_endpoint()
-    server = _server(endpoint, "--idle-exit", "2")
+    server = _server(endpoint, "--idle-timeout", "2")
     try:
         with Client(sim=SIM, connect=endpoint, agent="watcher", commands=False):
             with pytest.raises(subprocess.TimeoutExpired):   # a subscriber keeps it alive
@@ -188,6 +188,6 @@ def test_the_server_exits_after_idle_exit_seconds_without_a_client() -> None:
     finally:
         stop_all([server])
     assert code == 0, output
-    assert "no client seen for 2s (--idle-exit); exiting" in output
+    assert "no client seen for 2s (--idle-timeout); exiting" in output
     assert 1.5 < idle < 6, f"exited {idle:.1f}s after the last client left"
     print(f"the server exited {idle:.1f}s after its last client left", file=sys.stderr)

@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from agents.learn.checkpoint import load_checkpoint, sidecar_path
-from study.flown import FlownRun, flown_runs, source_checkpoint
+from study.flown import FlownRun, flown_runs, source_checkpoint, write_flown_copy
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED_3 = ROOT / "policies" / "wargame3-maddpg" / "policy.pt"
@@ -26,11 +23,14 @@ def test_names_follow_the_source_group_and_the_shield() -> None:
     short = FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2, 450.0)
     assert short.name == "wargame3-maddpg-shield2-look450-flown-s2"
     assert short.flight["shield_lookahead_m"] == 450.0
-    assert short.save_command(Path("x.pt"))[-2:] == ["--lookahead", "450"]
+    command = short.eval_command(Path("x.pt"))
+    assert command[:4] == ["acs-eval", "x.pt", "--flight", "actor"]
+    assert command[command.index("--shield-lookahead") + 1] == "450"
     homed = FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2, 450.0, 1000.0)
     assert homed.name == "wargame3-maddpg-shield2-look450-home1000-flown-s2"
     assert homed.flight["homing_m"] == 1000.0
-    assert homed.save_command(Path("x.pt"))[-4:] == ["--lookahead", "450", "--homing", "1000"]
+    command = homed.eval_command(Path("x.pt"))
+    assert command[command.index("--homing") + 1] == "1000"
     names = [r.name for r in flown_runs()]
     assert len(names) == len(set(names))
     assert "wargame3-maddpg-shield1-flown-s2" in names   # the recorded first-shield row
@@ -54,18 +54,20 @@ def test_the_source_is_the_run_checkpoint_else_the_shipped_one_naming_it(
     assert source_checkpoint(run, policies=policies) == own
 
 
-def test_the_save_command_writes_a_copy_flown_behind_the_shield(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.chdir(tmp_path)
-    source = tmp_path / "source.pt"
-    shutil.copy(SHIPPED_3, source)
-    shutil.copy(sidecar_path(SHIPPED_3), sidecar_path(source))
+def test_the_shipped_copy_records_the_flight_it_was_evaluated_with(tmp_path: Path) -> None:
     run = FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 1, homing_m=800.0)
-    command = run.save_command(source)
-    assert command[:3] == ["python", "-m", "study.shield_probe"]
-    done = subprocess.run([sys.executable, *command[1:]], capture_output=True, text=True,
-                          cwd=tmp_path, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
-    assert done.returncode == 0, done.stderr
-    copy = load_checkpoint(tmp_path / "runs" / "results" / run.name / "policy.pt")
-    assert copy.hparams.shield_margin_m == 250.0 and copy.hparams.shield_version == 1
-    assert copy.hparams.homing_m == 800.0
+    out = write_flown_copy(SHIPPED_3, tmp_path / run.name / "policy.pt", run)
+    copy = load_checkpoint(out)
+    assert copy.flight.shield_margin_m == 250.0 and copy.flight.shield_version == 1
+    assert copy.flight.homing_m == 800.0
+    assert json.loads(sidecar_path(out).read_text())["flight"] == run.flight
+
+
+def test_every_flown_entry_of_the_data_file_is_a_run(tmp_path: Path) -> None:
+    data = tmp_path / "flown.toml"
+    data.write_text('[[flown]]\nsource = "wargame3-maddpg"\nseeds = [0, 2]\n'
+                    'scenario = "wargame"\nagents = 3\nalgo = "maddpg"\n'
+                    'shield_version = 2\nhoming_m = 700\nwhy = "a test"\n')
+    runs = flown_runs(data)
+    assert [r.name for r in runs] == ["wargame3-maddpg-shield2-home700-flown-s0",
+                                      "wargame3-maddpg-shield2-home700-flown-s2"]

@@ -9,15 +9,15 @@ import pytest
 
 from acs_bridge.local import LocalBackend
 from acs_bridge.messages import Frame
-from agents.learn.checkpoint import load_checkpoint
+from agents.learn.checkpoint import load_checkpoint, save_checkpoint
+from agents.learn.flight import FlightOptions
 from agents.pilots.homing import TerminalHoming, nearest_unfound
 from agents.pilots.learned import LearnedPolicy
 from agents.pilots.options import with_options
 from agents.pilots.shield import RadarShield
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
-from study.in_process import fly_episodes
-from study.shield_probe import save_shielded
+from study.in_process import summary_in_process
 
 SHIPPED_3 = "policies/wargame3-maddpg/policy.pt"
 
@@ -74,14 +74,18 @@ def test_uavs_within_the_radius_head_for_their_target_and_the_rest_keep_the_comm
 
 
 def test_the_agent_flies_homing_inside_the_shield(tmp_path: Path) -> None:
-    out = tmp_path / "homed.pt"
-    save_shielded(SHIPPED_3, str(out), 250.0, homing_m=1000.0)
-    assert load_checkpoint(out).hparams.homing_m == 1000.0
+    ckpt = load_checkpoint(SHIPPED_3)
+    out = save_checkpoint(tmp_path / "homed.pt", ckpt.learner, ckpt.hparams, ckpt.meta,
+                          FlightOptions(shield_margin_m=250.0, homing_m=1000.0))
+    assert load_checkpoint(out).flight.homing_m == 1000.0
     backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=3), n_worlds=2))
     info = backend.info.engine
     flying = with_options(LearnedPolicy.from_checkpoint(out, info), info, train=False)
     assert isinstance(flying, RadarShield) and isinstance(flying.policy, TerminalHoming)
     assert flying.policy.radius_m == 1000.0
+    alone = with_options(LearnedPolicy.from_checkpoint(out, info), info, train=False,
+                         flight=FlightOptions())
+    assert isinstance(alone, LearnedPolicy)   # asked to fly the actor alone: no rule around it
 
 
 def test_homing_ends_the_orbits_of_the_shielded_shipped_policy() -> None:
@@ -91,7 +95,7 @@ def test_homing_ends_the_orbits_of_the_shielded_shipped_policy() -> None:
     reports = []
     for inner in (policy, TerminalHoming(policy, 1000.0)):
         flying = RadarShield(policy=inner, margin_m=250.0, v_min=info.v_min)
-        reports.append(fly_episodes(backend, flying, 32, seed=12345))
+        reports.append(summary_in_process(backend, flying, 32, seed=12345))
     print("steps and arrivals, shielded then shielded + homing:",
           [(r["steps_per_episode"], r["arrivals_per_episode"]) for r in reports])
     assert reports[1]["steps_per_episode"] < reports[0]["steps_per_episode"]

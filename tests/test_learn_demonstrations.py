@@ -8,10 +8,13 @@ import torch
 from test_experience import INFO, N, _frame
 
 from acs_bridge.local import LocalBackend
+from agents.learn.checkpoint import read_settings
 from agents.learn.experience import ExperienceBuilder
+from agents.learn.flight import FlightOptions
 from agents.learn.hparams import OPTIONAL_FIELDS, Hyperparameters
 from agents.learn.macro import MacroSteps
 from agents.learn.networks import Critic
+from agents.learn.overrides import parse_sets, resolve
 from agents.learn.registry import make_learner
 from agents.learn.replay import ReplayBuffer, Steps
 from agents.learn.updates import CloningTerm, cloning_loss
@@ -24,31 +27,56 @@ from sim_server.engine import AcsEngine
 
 def test_new_options_default_off_and_are_left_out_of_the_dict_until_set() -> None:
     hp = Hyperparameters()
-    assert (hp.action_repeat, hp.demo_worlds, hp.bc_weight, hp.bc_q_filter) == (1, 0, 0.0, False)
+    assert (hp.demo_worlds, hp.bc_weight, hp.bc_q_filter) == (0, 0.0, False)
     assert not set(OPTIONAL_FIELDS) & set(hp.to_dict())
-    hp = Hyperparameters.from_dict({"action_repeat": 4, "demo_worlds": 2, "bc_weight": 2,
-                                    "bc_q_filter": True, "shield_margin_m": 250,
-                                    "shield_lookahead_m": 450, "homing_m": 1000})
+    hp = Hyperparameters.from_dict({"demo_worlds": 2, "bc_weight": 2, "bc_q_filter": True})
     assert {k: hp.to_dict()[k] for k in OPTIONAL_FIELDS} == {
-        "action_repeat": 4, "demo_worlds": 2, "bc_weight": 2.0, "bc_q_filter": True,
-        "shield_margin_m": 250.0, "shield_lookahead_m": 450.0, "homing_m": 1000.0}
+        "demo_worlds": 2, "bc_weight": 2.0, "bc_q_filter": True}
     assert Hyperparameters.from_dict(hp.to_dict()) == hp
+    flight = FlightOptions.from_dict({"action_repeat": 4, "shield_margin_m": 250,
+                                      "shield_lookahead_m": 450, "homing_m": 1000})
+    assert flight.to_dict() == {"action_repeat": 4, "shield_margin_m": 250.0,
+                                "shield_version": 1, "shield_lookahead_m": 450.0,
+                                "homing_m": 1000.0}
+    assert FlightOptions.from_dict(flight.to_dict()) == flight
+    assert FlightOptions().to_dict() == {}
 
 
-@pytest.mark.parametrize("values", [{"action_repeat": 0}, {"demo_worlds": -1},
-                                    {"bc_weight": 1.0}, {"bc_q_filter": True, "demo_worlds": 0},
+def test_flight_options_saved_among_hyperparameters_are_split_out() -> None:
+    legacy = {"algo": "maddpg", "hidden": 8, "action_repeat": 4, "shield_margin_m": 250.0,
+              "homing_m": 1000.0}
+    hp, flight = read_settings({"hparams": legacy})
+    assert hp == Hyperparameters(hidden=8)
+    assert flight == FlightOptions(action_repeat=4, shield_margin_m=250.0, shield_version=1,
+                                   homing_m=1000.0)
+    hp, flight = read_settings({"hparams": {"hidden": 8}, "flight": {"homing_m": 500}})
+    assert flight.homing_m == 500.0 and not flight.shielded
+
+
+@pytest.mark.parametrize("values", [{"demo_worlds": -1}, {"bc_weight": 1.0},
+                                    {"bc_q_filter": True, "demo_worlds": 0},
                                     {"bc_q_filter": 1}, {"demo_worlds": True},
-                                    {"homing_m": -1.0}, {"homing_m": float("nan")},
-                                    {"homing_m": float("inf")}])
+                                    {"action_repeat": 2}, {"homing_m": 1.0}])
 def test_bad_option_values_are_refused(values: dict) -> None:
     with pytest.raises(ValueError):
         Hyperparameters.from_dict(values)
 
 
-@pytest.mark.parametrize("values", [{"action_repeat": 2}, {"demo_worlds": 1, "bc_weight": 1.0}])
-def test_mardpg_refuses_what_it_does_not_implement(values: dict) -> None:
+@pytest.mark.parametrize("values", [{"action_repeat": 0}, {"action_repeat": True},
+                                    {"homing_m": -1.0}, {"homing_m": float("nan")},
+                                    {"homing_m": float("inf")}, {"shield_margin_m": "250"},
+                                    {"wings": 2}])
+def test_bad_flight_options_are_refused(values: dict) -> None:
+    with pytest.raises(ValueError):
+        FlightOptions.from_dict(values)
+
+
+def test_mardpg_refuses_what_it_does_not_implement() -> None:
     with pytest.raises(ValueError, match="mardpg does not support"):
-        make_learner(Hyperparameters.from_dict({"algo": "mardpg", **values}), 2, 3)
+        make_learner(Hyperparameters.from_dict({"algo": "mardpg", "demo_worlds": 1,
+                                                "bc_weight": 1.0}), 2, 3)
+    with pytest.raises(ValueError, match="mardpg does not support action_repeat"):
+        resolve("mardpg", {"action_repeat": 2})
 
 
 def _steps(worlds: list[int], reward: float, done: bool = False) -> Steps:
@@ -80,9 +108,8 @@ def test_macro_steps_sum_rewards_per_decision_and_drop_partial_ones() -> None:
 
 
 def test_builder_flags_demonstration_worlds_and_folds_decisions() -> None:
-    hp = Hyperparameters(buffer_size=64, hidden=8, demo_worlds=1, bc_weight=1.0,
-                         action_repeat=2)
-    builder = ExperienceBuilder(make_learner(hp, N, 3), INFO)
+    hp = Hyperparameters(buffer_size=64, hidden=8, demo_worlds=1, bc_weight=1.0)
+    builder = ExperienceBuilder(make_learner(hp, N, 3), INFO, action_repeat=2)
     builder.add(_frame(0, (True, True), applied=False))
     assert builder.add(_frame(1, (False, False))) == 0      # decisions of 2 ticks still open
     assert builder.add(_frame(2, (False, False))) == 2
@@ -176,33 +203,37 @@ def test_demonstration_mix_flies_the_planner_on_the_first_worlds_only() -> None:
 
 
 def test_acs_train_hands_every_option_to_the_trainer_unchanged(tmp_path) -> None:
-    from agents.learn.overrides import parse_sets, resolve
     from apps import train as train_app
     from apps.trainer import build_parser as trainer_parser
+    from launch.stack import Stack
 
     args = train_app.build_parser().parse_args(
         ["--algo", "maddpg", "--set", "demo_worlds=2", "--set", "bc_weight=0.5",
-         "--set", "bc_q_filter=true", "--set", "action_repeat=3"])
-    hp = train_app.resolve_hparams(args)
-    command = train_app.child_commands(args, "tcp/127.0.0.1:1", tmp_path, hp)["trainer"]
+         "--set", "bc_q_filter=true", "--set", "action_repeat=3", "--set", "homing_m=800"])
+    settings = train_app.resolve_settings(args)
+    assert settings.flight == FlightOptions(action_repeat=3, homing_m=800.0)
+    stack = Stack("train", endpoint="tcp/127.0.0.1:1")
+    command = train_app.child_commands(args, stack, tmp_path, settings)["trainer"]
     trainer = trainer_parser().parse_args(command[command.index("--sim"):])
-    assert resolve("maddpg", parse_sets(trainer.set)) == hp
+    assert resolve("maddpg", parse_sets(trainer.set)) == settings
 
 
-def test_the_agent_flies_the_options_its_hyperparameters_name() -> None:
+def test_the_agent_flies_the_options_it_was_trained_with() -> None:
     from apps.agent import with_options
 
     scenario = load_scenario("wargame", agents=3)
     with LocalBackend(AcsEngine(scenario, n_worlds=2)) as backend:
         info = backend.info.engine
 
-    def policy(**options: object) -> LearnedPolicy:
+    def policy(flight: FlightOptions | None = None, **options: object) -> LearnedPolicy:
         hp = Hyperparameters.from_dict({"hidden": 8, **options})
-        return LearnedPolicy(make_learner(hp, info.n_agents, info.obs_size), info)
+        return LearnedPolicy(make_learner(hp, info.n_agents, info.obs_size), info,
+                             flight=flight)
 
     plain = policy()
     assert with_options(plain, info, train=True) is plain
-    held = with_options(policy(action_repeat=3, demo_worlds=1, bc_weight=1.0), info, train=True)
+    held = with_options(policy(FlightOptions(action_repeat=3), demo_worlds=1, bc_weight=1.0),
+                        info, train=True)
     assert isinstance(held, HeldCommands) and held.every == 3
     assert isinstance(held.policy, DemonstrationMix)
     evaluated = with_options(policy(demo_worlds=1), info, train=False)

@@ -80,7 +80,8 @@ def test_a_third_learner_is_one_module_and_one_registry_line(
     monkeypatch.setitem(LEARNERS, "toy", "toy_learner")    # tests/toy_learner.py
     assert "toy" in trainer.build_parser().format_help()
     assert train.build_parser().parse_args(["--algo", "toy"]).algo == "toy"
-    hp = resolve("toy", {"batch_size": 64, "buffer_size": 600, "lr_actor": 0.05, "seed": 2})
+    hp = resolve("toy", {"batch_size": 64, "buffer_size": 600, "lr_actor": 0.05,
+                         "seed": 2}).hparams
     learner = make_learner(hp, N, D)
     builder = ExperienceBuilder(learner, INFO)             # its own replay, via make_replay
     for frame in _frames(120):

@@ -61,7 +61,7 @@ def test_bad_flags_exit_2() -> None:
 
 def test_a_real_run_fills_every_phase(tmp_path, capsys) -> None:
     out = tmp_path / "budget.json"
-    assert lockstep_budget.main(["--ticks", "60", "--no-pingpong", "--json", str(out)]) == 0
+    assert lockstep_budget.main(["--ticks", "60", "--no-pingpong", "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["complete_ticks"] >= 30
     assert [p["phase"] for p in doc["phases"]] == [label for _, _, label in PHASES]

@@ -84,7 +84,7 @@ LAUNCHERS = {
     "acs-train": Launch(_train, ["sim_server", "apps.trainer", "apps.agent"],
                         _trainer_finished_cleanly),
     "acs-eval": Launch(lambda tmp: module("apps.eval", str(SHIPPED), "--episodes", "1000",
-                                          "--json", str(tmp / "eval.json")),
+                                          "--out", str(tmp / "eval.json")),
                        ["sim_server", "apps.evaluator", "apps.agent"]),
     "acs-demo": Launch(lambda tmp: module("apps.demo", "--episodes", "1000", "--out",
                                           str(tmp / "out")),

@@ -22,7 +22,7 @@ def test_peers_train_for_the_issues_budget_and_are_evaluated_as_the_references()
         assert str(train.out) == str(run.out)
         flown = demo_app.build_parser().parse_args(run.eval_command()[1:])
         reference = demo_app.build_parser().parse_args(reference_command("wargame", 3)[1:])
-        same = ("scenario", "agents", "episodes", "worlds", "seed", "no_record")
+        same = ("scenario", "agents", "episodes", "worlds", "seed", "record")
         assert [getattr(flown, k) for k in same] == [getattr(reference, k) for k in same]
         assert flown.policy.endswith(f"{run.name}/actor.ts")
 

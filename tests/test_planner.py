@@ -9,7 +9,7 @@ from acs_bridge.local import LocalBackend
 from agents.pilots.planner import RadarAwarePlanner, WorldPlan, clear_segments
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
-from study.in_process import fly_episodes
+from study.in_process import summary_in_process
 
 
 def test_clear_segments_sees_a_crossing_and_a_miss() -> None:
@@ -41,7 +41,7 @@ def test_an_enclosed_target_is_unreachable() -> None:
 @pytest.mark.parametrize("agents", [3, 4])
 def test_the_planner_finds_every_target_unseen_in_seeded_episodes(agents: int) -> None:
     backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=agents), n_worlds=4))
-    report = fly_episodes(backend, RadarAwarePlanner(backend.info.engine), 12, seed=3)
+    report = summary_in_process(backend, RadarAwarePlanner(backend.info.engine), 12, seed=3)
     assert report["arrivals_per_episode"] == agents
     assert report["detections_per_episode"] == 0.0
     assert report["steps_per_episode"] < 300

@@ -80,7 +80,11 @@ def test_goal_not_reached_is_said(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("argv", [["--minutes", "0"], ["--only", "nonsense"]])
 def test_bad_flags_are_refused(argv: list[str], capsys: pytest.CaptureFixture) -> None:
-    assert results_main(argv) == 2
+    try:
+        status = results_main(argv)
+    except SystemExit as done:   # argparse refuses a bad number itself
+        status = done.code
+    assert status == 2
     assert "acs-results: error" in capsys.readouterr().err
 
 

@@ -57,7 +57,7 @@ def test_a_restart_on_the_same_port_is_followed_by_every_client(tmp_path: Path,
     first, run1, _ = server(endpoint, scenario)
     procs.append(first)
     procs.append(evaluator := Proc("-m", "apps.evaluator", "--sim", SIM, "--connect",
-                                   endpoint, "--json", str(report)))
+                                   endpoint, "--out", str(report)))
     procs.append(viz := Proc(*viz_args(SIM, endpoint, save)))
     viz.wait_line("acs-viz: following")
     procs.append(agent := Proc("-m", "apps.agent", "--sim", SIM, "--connect", endpoint))

@@ -31,7 +31,7 @@ def test_tiny_grid_writes_json_plot_and_tables(tmp_path: Path,
     out, plot = tmp_path / "scaling.json", tmp_path / "scaling.png"
     limit = limit_between((1, 4), (4, 3))   # every K = 1 case fits, every K = 4 one does not
     argv = ["--worlds", "1", "4", "--agents", "3", "4", "--budget", "0.02",
-            "--memory-mib", str(limit), "--json", str(out), "--plot", str(plot)]
+            "--memory-mib", str(limit), "--out", str(out), "--plot", str(plot)]
     assert main(argv) == 0
     doc = json.loads(out.read_text())
     assert doc["command"][-len(argv):] == argv and doc["budget_s"] == 0.02
@@ -86,7 +86,7 @@ def test_a_failure_exits_1_with_a_message(monkeypatch: pytest.MonkeyPatch,
 @pytest.mark.parametrize("flags", [
     ("--budget", "0"), ("--budget", "nan"), ("--worlds", "0"), ("--agents", "x"),
     ("--worlds",), ("--max-targets", "-1"), ("--memory-mib", "-1"), ("--bogus",),
-    ("--json", "/no/such/folder/s.json"), ("--plot", "."),
+    ("--out", "/no/such/folder/s.json"), ("--plot", "."),
 ])
 def test_bad_flags_exit_2(flags: tuple[str, ...]) -> None:
     with pytest.raises(SystemExit) as exit_:

@@ -30,7 +30,7 @@ def _project(workdir: Path) -> Path:
     for name in ("compose.yaml", ".env"):
         shutil.copy(ROOT / name, workdir / name)
     (workdir / "short.yaml").write_text(json.dumps({"services": {"evaluator": {"command": [
-        "acs-evaluator", "--sim", "demo", "--episodes", str(EPISODES), "--json",
+        "acs-evaluator", "--sim", "demo", "--episodes", str(EPISODES), "--out",
         "runs/compose-eval.json"]}}}))
     return workdir
 
@@ -101,7 +101,7 @@ def test_a_launcher_gives_its_zenoh_config_to_every_child(tmp_path: Path) -> Non
 def test_the_secure_benchmark_measures_all_three_links(tmp_path: Path) -> None:
     from bench import secure_bench
     out = tmp_path / "secure.json"
-    assert secure_bench.main(["--seconds", "0.2", "--rounds", "1", "--json", str(out)]) == 0
+    assert secure_bench.main(["--seconds", "0.2", "--rounds", "1", "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert set(doc["variants"]) == {"plain", "tls", "secured"}
     assert all(v["steps_per_s"] > 0 for v in doc["variants"].values())

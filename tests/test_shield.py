@@ -10,13 +10,13 @@ import pytest
 import torch
 
 from acs_bridge.local import LocalBackend
-from agents.learn.hparams import Hyperparameters
+from agents.learn.flight import FlightOptions
 from agents.pilots.learned import LearnedPolicy
 from agents.pilots.options import shield_for
 from agents.pilots.shield import Goals, RadarShield, shield_headings, turned_toward
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
-from study.in_process import fly_episodes
+from study.in_process import summary_in_process
 
 SHIPPED_3 = "policies/wargame3-maddpg/policy.pt"
 RADAR = np.array([[[0.0, 0.0]]])
@@ -62,30 +62,32 @@ def test_the_shield_keeps_the_shipped_policy_out_of_more_radars() -> None:
     policy = LearnedPolicy.from_checkpoint(SHIPPED_3, backend.info.engine)
     reports = []
     for flying in (policy, RadarShield(policy, 250.0, backend.info.engine.v_min)):
-        reports.append(fly_episodes(backend, flying, 32, seed=12345))
+        reports.append(summary_in_process(backend, flying, 32, seed=12345))
     plain, shielded = reports
     assert shielded["detections_per_episode"] < 0.5 * plain["detections_per_episode"]
     assert shielded["success_rate"] > plain["success_rate"]
 
 
-def test_the_margin_is_a_checked_optional_hyperparameter() -> None:
-    assert "shield_margin_m" not in Hyperparameters().to_dict()
-    assert Hyperparameters(shield_margin_m=250.0).to_dict()["shield_margin_m"] == 250.0
+def test_the_margin_is_a_checked_optional_flight_option() -> None:
+    assert "shield_margin_m" not in FlightOptions().to_dict()
+    assert FlightOptions(shield_margin_m=250.0).to_dict()["shield_margin_m"] == 250.0
     with pytest.raises(ValueError, match="shield_margin_m"):
-        Hyperparameters(shield_margin_m=-1.0)
+        FlightOptions(shield_margin_m=-1.0)
+    with pytest.raises(ValueError, match="shield_margin_m"):
+        FlightOptions(shield_margin_m=float("nan"))
     with pytest.raises(ValueError, match="margin"):
         RadarShield(object(), 0.0, 12.0)
 
 
-def test_a_shielded_copy_keeps_the_weights_and_carries_the_margin(tmp_path: Path) -> None:
+def test_a_checkpoint_flown_with_the_shield_keeps_its_weights(tmp_path: Path) -> None:
     from agents.learn.checkpoint import load_checkpoint
-    from study.shield_probe import save_shielded
+    from study.flown import FlownRun, write_flown_copy
 
-    out = tmp_path / "shielded.pt"
-    save_shielded(SHIPPED_3, str(out), 250.0)
+    run = FlownRun("wargame3-maddpg", 2, "wargame", 3, "maddpg", 2)
+    out = write_flown_copy(Path(SHIPPED_3), tmp_path / "shielded.pt", run)
     before, after = load_checkpoint(SHIPPED_3), load_checkpoint(out)
-    assert after.hparams.shield_margin_m == 250.0 and before.hparams.shield_margin_m == 0.0
-    assert after.hparams.shield_version == 2 and after.meta["shield_version"] == 2
+    assert after.flight.shield_margin_m == 250.0 and before.flight.shield_margin_m == 0.0
+    assert after.flight.shield_version == 2 and after.hparams == before.hparams
     assert after.meta["flown_from"] == SHIPPED_3
     for a, b in zip(before.learner.actors.parameters(), after.learner.actors.parameters(),
                     strict=True):
@@ -126,20 +128,21 @@ def test_version_2_lets_a_path_reach_a_target_before_a_radar() -> None:
 
 
 def test_the_version_is_checked_written_with_the_shield_and_old_checkpoints_keep_1() -> None:
-    assert "shield_version" not in Hyperparameters().to_dict()
-    assert Hyperparameters(shield_margin_m=250.0).to_dict()["shield_version"] == 2
-    assert Hyperparameters.from_dict({"shield_margin_m": 250.0}).shield_version == 1
-    assert Hyperparameters.from_dict(
-        Hyperparameters(shield_margin_m=250.0).to_dict()).shield_version == 2
+    assert "shield_version" not in FlightOptions().to_dict()
+    assert FlightOptions(shield_margin_m=250.0).to_dict()["shield_version"] == 2
+    assert FlightOptions.from_dict({"shield_margin_m": 250.0}).shield_version == 1
+    assert FlightOptions.from_dict(
+        FlightOptions(shield_margin_m=250.0).to_dict()).shield_version == 2
     with pytest.raises(ValueError, match="shield_version"):
-        Hyperparameters(shield_margin_m=250.0, shield_version=3)
+        FlightOptions(shield_margin_m=250.0, shield_version=3)
 
 
-def test_the_look_ahead_is_a_checked_optional_hyperparameter_the_agent_flies() -> None:
-    assert "shield_lookahead_m" not in Hyperparameters(shield_margin_m=250.0).to_dict()
-    assert Hyperparameters(shield_lookahead_m=450.0).to_dict()["shield_lookahead_m"] == 450.0
+def test_the_look_ahead_is_a_checked_optional_flight_option_the_agent_flies() -> None:
+    assert "shield_lookahead_m" not in FlightOptions(shield_margin_m=250.0).to_dict()
+    assert FlightOptions(shield_margin_m=1.0,
+                         shield_lookahead_m=450.0).to_dict()["shield_lookahead_m"] == 450.0
     with pytest.raises(ValueError, match="shield_lookahead_m"):
-        Hyperparameters(shield_lookahead_m=0.0)
+        FlightOptions(shield_lookahead_m=0.0)
     backend = LocalBackend(AcsEngine(load_scenario("wargame", agents=3), n_worlds=2))
     assert shield_for(object(), 250.0, 2, backend.info.engine, 450.0).lookahead_m == 450.0
 
@@ -164,6 +167,7 @@ def test_version_2_keeps_the_shipped_policy_out_of_more_radars_than_version_1() 
     detected = []
     for version in (1, 2):
         flying = shield_for(policy, 250.0, version, info)
-        detected.append(fly_episodes(backend, flying, 48, seed=12345)["detections_per_episode"])
+        report = summary_in_process(backend, flying, 48, seed=12345)
+        detected.append(report["detections_per_episode"])
     print("UAVs detected per episode, versions 1 and 2:", detected)
     assert detected[1] < detected[0]

@@ -89,7 +89,7 @@ def case_agent(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
 def case_evaluator(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     rig.server()
     report = rig.tmp / "eval.json"
-    proc = rig.start("apps.evaluator", *rig.client_args(), "--json", str(report), piped=True)
+    proc = rig.start("apps.evaluator", *rig.client_args(), "--out", str(report), piped=True)
     wait_for_line(proc, "evaluator: listening", timeout_s=60)
     rig.start("apps.agent", *rig.client_args())
     wait_for_line(proc, lambda line: "acs.evaluator episode" in line, timeout_s=60)
@@ -100,7 +100,7 @@ def case_visualiser(rig: Rig) -> tuple[subprocess.Popen, Callable[[], None]]:
     rig.server()
     rig.start("apps.agent", *rig.client_args())
     recording = rig.tmp / "term.rrd"
-    proc = rig.start("apps.viz", "--sim", SIM, "--connect", rig.endpoint, "--save",
+    proc = rig.start("apps.viz", "--sim", SIM, "--connect", rig.endpoint, "--out",
                      str(recording), "--nice", "0", piped=True)
     wait_for_line(proc, lambda line: "acs-viz: following" in line, timeout_s=60)
 

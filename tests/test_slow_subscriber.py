@@ -73,7 +73,7 @@ def test_episode_0_is_evaluated_when_frame_0_came_before_the_evaluator(
                                 "--log-level", "INFO"))
     server.wait_line("serving")          # frame 0 is out: nobody was listening
     procs.append(evaluator := Proc("-m", "apps.evaluator", "--sim", "e0", "--connect",
-                                   endpoint, "--episodes", "2", "--json", str(report)))
+                                   endpoint, "--episodes", "2", "--out", str(report)))
     procs.append(agent := Proc("-m", "apps.agent", "--sim", "e0", "--connect",
                                endpoint, "--log-level", "WARNING"))
     assert evaluator.popen.wait(timeout=DEADLINE_S) == 0, evaluator.seen

@@ -58,7 +58,7 @@ def test_mardpg_trains_and_eval_reads_the_checkpoint(scenario: Path, tmp_path: P
 
     report = tmp_path / "eval.json"
     done = subprocess.run([sys.executable, "-m", "apps.eval", str(out / "policy.pt"),
-                           "--episodes", "4", "--worlds", "4", "--json", str(report)],
+                           "--episodes", "4", "--worlds", "4", "--out", str(report)],
                           capture_output=True, text=True, timeout=90)
     assert done.returncode == 0, done.stderr + done.stdout
     assert "| run | episodes |" in done.stdout

@@ -39,7 +39,7 @@ def record(folder: Path, *flags: str) -> Path:
         frames += [backend.step(velocity, direction) for _ in range(TICKS)]
         info = backend.info
     save = folder / f"rec{'-'.join(flags)}.rrd"
-    args = build_parser().parse_args(["--save", str(save), *flags])
+    args = build_parser().parse_args(["--out", str(save), *flags])
     rec, _ = open_recording(args, SimpleNamespace(sim="footer", info=info))
     recorder = Recorder(info, RerunLogger(rec))
     recorder.ingest(frames)

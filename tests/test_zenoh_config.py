@@ -14,7 +14,13 @@ import zenoh
 
 from acs_bridge import session
 from acs_bridge.session import free_loopback_endpoint, session_config
-from acs_bridge.zenoh_config import CONFIG_ENV, ZenohConfigError, ZenohOptions, parse_override
+from acs_bridge.zenoh_config import (
+    CONFIG_ENV,
+    ZenohConfigError,
+    ZenohOptions,
+    parse_override,
+    zenoh_options,
+)
 from launch.compose import load_services
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -152,7 +158,7 @@ def test_commands_refuse_bad_zenoh_input_without_a_traceback(tmp_path: Path) -> 
     missing = str(tmp_path / "missing.json5")
     broken = str(write(tmp_path / "broken.json5", "{ mode: "))
     for argv, code, message in [
-        (["-m", "acs_bridge.health", "--zenoh-config", missing, "--timeout", "1"], 1,
+        (["-m", "acs_bridge.health", "--zenoh-config", missing, "--connect-timeout", "1"], 1,
          "does not exist"),
         (["-m", "apps.router", "--zenoh-config", broken, "--listen",
           free_loopback_endpoint()], 2, "cannot read Zenoh config file"),
@@ -182,13 +188,16 @@ def test_every_command_takes_the_zenoh_flags(capsys: pytest.CaptureFixture[str])
 
 
 def test_launchers_pass_the_options_to_every_child(tmp_path: Path) -> None:
-    from agents.learn.hparams import Hyperparameters
+    from agents.learn.overrides import resolve
     from apps import train
+    from launch.stack import Stack
     args = train.build_parser().parse_args(["--zenoh-config", "z.json5",
                                             "--zenoh-cfg", "queries_default_timeout:5"])
     forwarded = ["--zenoh-config", str(Path("z.json5").absolute()),
                  "--zenoh-cfg", "queries_default_timeout:5"]
-    commands = train.child_commands(args, "tcp/127.0.0.1:1", tmp_path, Hyperparameters())
+    stack = Stack("train", zenoh_options(args).argv(), endpoint="tcp/127.0.0.1:1")
+    commands = train.child_commands(args, stack, tmp_path, resolve("maddpg", {}))
+    assert set(commands) == {"server", "trainer", "agent"}
     for name, command in commands.items():
         text = " ".join(command)
         assert " ".join(forwarded) in text, name

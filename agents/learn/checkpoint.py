@@ -4,9 +4,12 @@
 
 - ``path`` (e.g. ``runs/wargame/policy.pt``): a ``torch.save`` archive holding the format tag
   and version, the architecture (algo, agents, observation and action sizes), the
-  hyperparameters, ``meta`` and the learner's full state (``Learner.state_dict``: weights,
-  targets, optimisers).
-  It is the authoritative file; loading needs nothing else.
+  hyperparameters, the flight options the policy was trained with (``flight``, only when one
+  is set: :class:`~agents.learn.flight.FlightOptions`), ``meta`` and the learner's full state
+  (``Learner.state_dict``: weights, targets, optimisers).
+  It is the authoritative file; loading needs nothing else. A checkpoint written before the
+  flight options had a ``flight`` of their own carries them among its hyperparameters; they
+  are read from there (:func:`~agents.learn.flight.split_flight`).
 - ``path + ".json"`` (``policy.pt.json``): the same format, architecture, hyperparameters and
   ``meta`` as JSON, plus the SHA-256 of the weights file, for people and tools without torch.
 
@@ -45,6 +48,7 @@ from typing import Any
 import torch
 
 from acs_bridge.engine import EngineInfo
+from agents.learn.flight import FlightOptions, split_flight
 from agents.learn.hparams import Hyperparameters
 from agents.learn.learner import Learner
 from agents.learn.registry import make_learner
@@ -70,6 +74,8 @@ class Checkpoint:
     """The learner, weights, targets, optimisers and update count restored."""
     hparams: Hyperparameters
     """The hyperparameters it was trained with."""
+    flight: FlightOptions
+    """How its policy flew while it was trained (decision interval, shield, homing)."""
     meta: dict[str, Any]
     """What it was trained against (see :func:`meta_from_info`) plus the trainer's keys."""
     path: Path
@@ -130,14 +136,18 @@ def _architecture(learner: Learner) -> dict[str, Any]:
 
 
 def save_checkpoint(path: str | os.PathLike[str], learner: Learner,
-                    hparams: Hyperparameters, meta: dict[str, Any]) -> Path:
-    """Write ``learner`` with ``hparams`` and ``meta`` to ``path`` atomically, plus the JSON
-    sidecar; returns the path. ``meta`` must be JSON-serialisable (checked first)."""
+                    hparams: Hyperparameters, meta: dict[str, Any],
+                    flight: FlightOptions | None = None) -> Path:
+    """Write ``learner`` with ``hparams``, ``flight`` and ``meta`` to ``path`` atomically, plus
+    the JSON sidecar; returns the path. ``meta`` must be JSON-serialisable (checked first)."""
     path = Path(path)
     if hparams.algo != learner.algo:
         raise ValueError(f"hparams.algo {hparams.algo!r} but learner is {learner.algo!r}")
     header = {"format": FORMAT, "version": VERSION, "architecture": _architecture(learner),
-              "hparams": hparams.to_dict(), "meta": meta}
+              "hparams": hparams.to_dict()}
+    if flight is not None and flight.to_dict():
+        header["flight"] = flight.to_dict()
+    header["meta"] = meta
     try:
         json.dumps(header, allow_nan=False)
     except (TypeError, ValueError) as e:
@@ -223,7 +233,7 @@ def load_checkpoint(path: str | os.PathLike[str],
     data = path.read_bytes()
     payload = _read(path, data, map_location)
     try:
-        hparams = Hyperparameters.from_dict(payload["hparams"])
+        hparams, flight = read_settings(payload)
         arch = payload["architecture"]
         if arch["algo"] != hparams.algo:
             raise ValueError(f"architecture algo {arch['algo']!r} vs hparams {hparams.algo!r}")
@@ -233,4 +243,14 @@ def load_checkpoint(path: str | os.PathLike[str],
     except (KeyError, TypeError, ValueError) as e:
         raise CheckpointError(f"{path} does not fit this code: {e}") from e
     verify_digest(path, data)
-    return Checkpoint(learner=learner, hparams=hparams, meta=dict(payload["meta"]), path=path)
+    return Checkpoint(learner=learner, hparams=hparams, flight=flight,
+                      meta=dict(payload["meta"]), path=path)
+
+
+def read_settings(payload: dict[str, Any]) -> tuple[Hyperparameters, FlightOptions]:
+    """The hyperparameters and flight options of a checkpoint's (or sidecar's, or weights
+    config's) ``hparams`` and ``flight`` entries; flight options saved among the
+    hyperparameters (before they had an entry of their own) are read from there."""
+    rest, legacy = split_flight(payload["hparams"])
+    flight = {**legacy, **payload.get("flight", {})}
+    return Hyperparameters.from_dict(rest), FlightOptions.from_dict(flight)

@@ -54,7 +54,7 @@ class ExperienceBuilder:
     """
 
     def __init__(self, learner: Learner, info: EngineInfo, replay: Replay | None = None,
-                 world_offset: int = 0) -> None:
+                 world_offset: int = 0, action_repeat: int = 1) -> None:
         self.learner, self.info = learner, info
         self.replay = replay if replay is not None else learner.make_replay(info.n_worlds)
         self.world_offset = world_offset
@@ -69,8 +69,7 @@ class ExperienceBuilder:
         hp = learner.hparams
         self.demo_worlds = min(hp.demo_worlds, info.n_worlds)
         """Worlds ``0 .. demo_worlds - 1`` are flown by the demonstrator."""
-        self.macro = MacroSteps(info.n_worlds, hp.action_repeat) if hp.action_repeat > 1 \
-            else None
+        self.macro = MacroSteps(info.n_worlds, action_repeat) if action_repeat > 1 else None
         """Folds ticks into decisions when ``action_repeat`` > 1."""
 
     def add(self, frame: Frame) -> int:

@@ -8,17 +8,17 @@ mapping with :meth:`Hyperparameters.from_dict`, which rejects unknown keys, and 
 with :meth:`Hyperparameters.to_dict`. ``algo`` must name a learner of
 :data:`agents.learn.registry.LEARNERS`; fields only some learners read say which.
 
-The options of issue 13 (:data:`OPTIONAL_FIELDS`: the decision interval, learning from the
-radar-aware planner's demonstrations, the radar shield and terminal homing, docs/training.md)
-are written by ``to_dict`` only when they differ from their defaults, so the checkpoints,
-weights messages and ``hparams.json`` of runs that do not use them stay byte for byte what
-they were; ``from_dict`` fills in a missing one with its default.
+How a policy flies (its decision interval, the radar shield, terminal homing) is not here:
+it is :class:`~agents.learn.flight.FlightOptions`, stored beside these in checkpoints. The
+options for learning from the radar-aware planner's demonstrations (:data:`OPTIONAL_FIELDS`,
+docs/training.md) are written by ``to_dict`` only when they differ from their defaults, so
+the checkpoints, weights messages and ``hparams.json`` of runs that do not use them stay byte
+for byte what they were; ``from_dict`` fills in a missing one with its default.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -84,12 +84,6 @@ class Hyperparameters:
     saturation, where directions stick to the diagonals and gradients vanish."""
     seed: int = 0
     """Seed of the network initialisation (and what a trainer should seed its Generators with)."""
-    action_repeat: int = 1
-    """Decision interval M: the actors choose an action at the episode steps that are
-    multiples of M and the command is held for M ticks (a real engine also lets an external
-    program answer less often than it ticks); the trainer stores one transition per decision,
-    its reward the sum of the M rewards, so gamma discounts per decision and the horizon
-    grows M times. 1: a decision every tick (the paper). Feed-forward learners only."""
     demo_worlds: int = 0
     """Demonstrations: while training, the first ``demo_worlds`` worlds of every simulation
     are flown by the radar-aware planner (``agents.pilots.planner``) instead of the actors,
@@ -102,27 +96,6 @@ class Hyperparameters:
     bc_q_filter: bool = False
     """Keep the behaviour-cloning term only on demonstration samples where the critic values
     the demonstrated action above the actor's (the Q-filter of Nair et al. 2018)."""
-    shield_margin_m: float = 0.0
-    """Radar shield (``agents.pilots.shield``): the agent turns any heading that would enter
-    a radar's range plus this margin within the shield's look-ahead onto the closest clear
-    heading, in training and evaluation alike; the trainer stores the applied command, so
-    the learner learns from what was flown. 0: off (the actors' commands go out unchanged)."""
-    shield_version: int = 2
-    """Which radar shield ``shield_margin_m`` turns on: 1, the first (16 Dec 2026), judges the
-    commanded heading alone over the whole look-ahead; 2 (the default) also judges the heading
-    the engine will really fly this tick on its way there (its turn-rate limit: a command
-    near the opposite of the UAV's heading no longer flies it straight into a radar), and
-    ends a heading's look-ahead where it finds an unfound target (a target near a radar can
-    be reached). A checkpoint saved before versions existed loads as 1; written whenever the
-    shield is on."""
-    shield_lookahead_m: float = 900.0
-    """How far ahead a heading must be clear of every radar's disc for the shield to let it
-    pass (``agents.pilots.shield.LOOKAHEAD_M``; about 26 s at 35 m/s)."""
-    homing_m: float = 0.0
-    """Terminal homing (``agents.pilots.homing``): a UAV within this distance of its nearest
-    unfound target flies straight at it, in training and evaluation alike (the radar shield,
-    when on, still guards that heading; the trainer stores what was flown). 0: off, the
-    actors fly every tick."""
 
     def __post_init__(self) -> None:
         check_algo(self.algo)
@@ -142,20 +115,9 @@ class Hyperparameters:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
         if not 0 < self.tau <= 1:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
-        if self.action_repeat < 1:
-            raise ValueError(f"action_repeat must be >= 1, got {self.action_repeat}")
         if self.demo_worlds < 0 or self.bc_weight < 0:
             raise ValueError(f"demo_worlds and bc_weight must be >= 0, got "
                              f"{self.demo_worlds} and {self.bc_weight}")
-        if not self.shield_margin_m >= 0:
-            raise ValueError(f"shield_margin_m must be >= 0, got {self.shield_margin_m}")
-        if not self.shield_lookahead_m > 0:
-            raise ValueError(f"shield_lookahead_m must be > 0, got {self.shield_lookahead_m}")
-        if not (math.isfinite(self.homing_m) and self.homing_m >= 0):
-            raise ValueError(f"homing_m must be a finite number >= 0, got {self.homing_m}")
-        if self.shield_version not in SHIELD_VERSIONS:
-            raise ValueError(f"shield_version must be one of {SHIELD_VERSIONS}, "
-                             f"got {self.shield_version}")
         if (self.bc_weight > 0 or self.bc_q_filter) and self.demo_worlds == 0:
             raise ValueError("bc_weight and bc_q_filter learn from demonstrations: "
                              "set demo_worlds >= 1 too")
@@ -174,8 +136,6 @@ class Hyperparameters:
         for name in OPTIONAL_FIELDS:
             if out[name] == _DEFAULTS[name]:
                 del out[name]
-        if self.shield_margin_m == 0 and self.shield_version == _DEFAULTS["shield_version"]:
-            del out["shield_version"]    # no shield: which one is moot
         return out
 
     @classmethod
@@ -192,15 +152,10 @@ class Hyperparameters:
         clean: dict[str, Any] = {}
         for name, value in values.items():
             clean[name] = _coerce(name, value, type(fields[name].default))
-        if clean.get("shield_margin_m", 0) > 0 and "shield_version" not in clean:
-            clean["shield_version"] = 1    # saved before shield versions: the first shield
         return cls(**clean)
 
 
-SHIELD_VERSIONS = (1, 2)
-"""The radar shields ``shield_version`` can name (``agents.pilots.shield``)."""
-OPTIONAL_FIELDS = ("action_repeat", "demo_worlds", "bc_weight", "bc_q_filter", "shield_margin_m",
-                   "shield_lookahead_m", "homing_m")
+OPTIONAL_FIELDS = ("demo_worlds", "bc_weight", "bc_q_filter")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Hyperparameters)}
 

@@ -1,6 +1,6 @@
 """One transition per decision: per-tick steps folded into the steps of a decision interval.
 
-With ``Hyperparameters.action_repeat`` M > 1 the acting side decides at the episode steps
+With ``FlightOptions.action_repeat`` M > 1 the acting side decides at the episode steps
 that are multiples of M and holds the command in between
 (:class:`~agents.pilots.decisions.HeldCommands`). :class:`MacroSteps` turns the per-tick
 steps the trainer rebuilds from frames back into decisions: a decision opens on a step whose

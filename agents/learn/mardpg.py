@@ -125,9 +125,11 @@ def loss_steps(loss_mask: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, np.nd
     return torch.from_numpy(window), torch.from_numpy(step), weights
 
 
-UNSUPPORTED = {"action_repeat": 1, "bc_weight": 0.0, "bc_q_filter": False}
-"""Options fast-MARDPG does not implement yet, with the only value it accepts: a held
-action would need the LSTM to skip ticks, and its windows carry no demonstration flags."""
+UNSUPPORTED = {"bc_weight": 0.0, "bc_q_filter": False}
+"""Options fast-MARDPG does not implement yet, with the only value it accepts: its windows
+carry no demonstration flags. (Nor does it fly with ``FlightOptions.action_repeat`` > 1: a
+held action would need the LSTM to skip ticks; :func:`agents.learn.overrides.resolve`
+refuses that pairing.)"""
 
 
 def make_learner(hparams: Hyperparameters, n_agents: int, obs_size: int,

@@ -25,6 +25,10 @@ LEARNERS: dict[str, str] = {
 }
 """Learner name (``Hyperparameters.algo``) -> module holding its ``make_learner``."""
 
+DEFAULT_ALGO = "maddpg"
+"""The learner ``acs-train`` and ``acs-trainer`` use when ``--algo`` is not given: the one
+that learns the wargame in the budgets of docs/results.md."""
+
 
 class UnknownLearnerError(ValueError):
     """An ``algo`` named no learner of :data:`LEARNERS`."""

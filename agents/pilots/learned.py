@@ -9,7 +9,8 @@ New actor weights are swapped in between ticks with :meth:`LearnedPolicy.load_we
 states are kept (the next episode start resets them, as in training).
 
 Actor parameters travel as ``{"<agent>.<parameter>": float32 array}``
-(``Learner.actor_arrays``), with ``config`` = :func:`weights_config` saying how to rebuild them.
+(``Learner.actor_arrays``), with ``config`` = :func:`weights_config` saying how to rebuild them
+and how the trainer's agent flies them (:class:`~agents.learn.flight.FlightOptions`).
 """
 
 from __future__ import annotations
@@ -22,16 +23,19 @@ import numpy as np
 from acs_bridge.engine import EngineInfo
 from acs_bridge.messages import Frame, Weights
 from agents.learn.action_map import to_command
-from agents.learn.checkpoint import check_compatible, load_checkpoint
-from agents.learn.hparams import Hyperparameters
+from agents.learn.checkpoint import check_compatible, load_checkpoint, read_settings
+from agents.learn.flight import FlightOptions
 from agents.learn.learner import ActorState, Learner
 from agents.learn.registry import make_learner
 
 
-def weights_config(learner: Learner) -> dict[str, Any]:
-    """What a receiver needs to rebuild the actors: hyperparameters, agents, obs size."""
-    return {"hparams": learner.hparams.to_dict(), "n_agents": learner.n_agents,
-            "obs_size": learner.obs_size}
+def weights_config(learner: Learner, flight: FlightOptions | None = None) -> dict[str, Any]:
+    """What a receiver needs to rebuild the actors and fly them: hyperparameters, agents,
+    obs size, and the flight options (``flight``, only when one is set)."""
+    config: dict[str, Any] = {"hparams": learner.hparams.to_dict()}
+    if flight is not None and flight.to_dict():
+        config["flight"] = flight.to_dict()
+    return {**config, "n_agents": learner.n_agents, "obs_size": learner.obs_size}
 
 
 def _check_meta_fits(learner: Learner, info: EngineInfo) -> None:
@@ -44,8 +48,12 @@ class LearnedPolicy:
     """Actors of one learner answering frames of K worlds (see the module doc)."""
 
     def __init__(self, learner: Learner, info: EngineInfo, noise_std: float = 0.0,
-                 rng: np.random.Generator | None = None, version: int = -1) -> None:
+                 rng: np.random.Generator | None = None, version: int = -1,
+                 flight: FlightOptions | None = None) -> None:
         _check_meta_fits(learner, info)
+        self.flight = flight or FlightOptions()
+        """How the policy flew while it was trained (``agents.pilots.options`` flies it so
+        unless told otherwise)."""
         self.learner, self.v_min, self.v_max = learner, info.v_min, info.v_max
         """Speed range the actions map onto (the engine's, or the trained one when clamped)."""
         self.engine_speed = (info.v_min, info.v_max)
@@ -68,7 +76,7 @@ class LearnedPolicy:
         """
         ckpt = load_checkpoint(path)
         check_compatible(ckpt.meta, info, any_speed_range=clamp_speed)
-        policy = cls(ckpt.learner, info, **kwargs)
+        policy = cls(ckpt.learner, info, flight=ckpt.flight, **kwargs)
         if clamp_speed:
             policy.v_min, policy.v_max = float(ckpt.meta["v_min"]), float(ckpt.meta["v_max"])
         return policy
@@ -78,11 +86,11 @@ class LearnedPolicy:
         """Build the actors a ``weights`` message describes (``ValueError`` if unfit)."""
         config = weights.config
         try:
-            hparams = Hyperparameters.from_dict(config["hparams"])
+            hparams, flight = read_settings(config)
             learner = make_learner(hparams, int(config["n_agents"]), int(config["obs_size"]))
         except (KeyError, TypeError) as e:
             raise ValueError(f"weights config lacks what builds the actors: {e}") from e
-        policy = cls(learner, info, **kwargs)
+        policy = cls(learner, info, flight=flight, **kwargs)
         policy.load_weights(weights)
         return policy
 

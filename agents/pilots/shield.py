@@ -36,11 +36,9 @@ from __future__ import annotations
 import numpy as np
 
 from acs_bridge.messages import Frame
+from agents.learn.flight import LOOKAHEAD_M
 from agents.pilots.decisions import FramePolicy, forget_wrapped
 
-LOOKAHEAD_M = 900.0
-"""How far ahead a heading must be clear: about 26 s at 35 m/s (600 m gave 71 % success to
-the shipped 3-UAV policy over 200 episodes, 900 m 75.5 %)."""
 WIDE_RAD = np.radians(3.0)
 """How much wider than the exact tangent the passing headings are."""
 EDGE_TILT_RAD = np.radians(30.0)

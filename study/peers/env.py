@@ -86,7 +86,7 @@ def served_env(scenario: str, agents: int, seed: int) -> Iterator[WithoutInfos]:
         procs.append(start(module(
             "apps.server", "--listen", endpoint, "--sim", SIM, "--scenario", scenario,
             "--agents", str(agents), "--worlds", "1", "--seed", str(seed),
-            "--command-timeout", str(COMMAND_TIMEOUT_S), "--idle-exit", str(SERVER_IDLE_EXIT_S),
+            "--command-timeout", str(COMMAND_TIMEOUT_S), "--idle-timeout", str(SERVER_IDLE_EXIT_S),
             "--log-level", "WARNING")))
         wait_until_serving(procs[0], lambda: _answers(endpoint))
         env = WithoutInfos(remote_env({"sim": SIM, "connect": endpoint, "agent": "peer"},
