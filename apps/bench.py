@@ -10,7 +10,8 @@ lockstep over Zenoh with one world, K batched worlds over Zenoh, the same K in p
 without frame building), per-phase microseconds, mpe2 ``simple_spread_v4`` in process, the
 trainer's throughput (MADDPG and fast-MARDPG updates per second, share of its time in updates)
 and VMAS ``simple_spread``. Prints a table with the ratios and PASS/MISS for each target of
-issue 2, and writes everything as JSON, with every package version and the machine.
+the project's speed goals, and writes everything as JSON, with every package version and
+the machine.
 
 Exit status (:mod:`bench.verdict`): 0 when every figure was measured, whatever the targets
 say; 1 when a measurement of the gateway itself failed; 2 for a bad command line; 3 when an

@@ -103,7 +103,7 @@ def run_all(todo: Sequence[Run | PeerRun | FlownRun], results: Path, jobs: int,
 
 
 TRANSFER_TASK = "wargame3"
-"""The task whose best policy is flown on the jsbsim engine (issue 6, part 5)."""
+"""The task whose best policy is flown on the jsbsim engine."""
 
 
 def run_references(runs: list[Run], results: Path) -> None:

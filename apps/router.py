@@ -12,6 +12,7 @@ Prints ``router: ready`` once listening and runs until SIGINT/SIGTERM.
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 from acs_bridge.lifecycle import stop_on_signals
@@ -29,8 +30,8 @@ READY_LINE = "router: ready"
 """Printed on stdout once the router listens."""
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``acs-router``."""
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``acs-router``."""
     p = command_parser("acs-router", __doc__)
     p.add_argument("--listen", default=None,
                    help=f"endpoint(s) to listen on, comma-separated (env {LISTEN_ENV}; "
@@ -38,7 +39,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--connect", default=None,
                    help="endpoint(s) of other routers to join, comma-separated")
     add_zenoh_arguments(p)
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-router``."""
+    args = build_parser().parse_args(argv)
     stop = stop_on_signals()
     options = zenoh_options(args)
     try:

@@ -17,6 +17,7 @@ every service is stopped.
 
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
 import subprocess
@@ -152,8 +153,8 @@ def _env_overrides(items: list[str]) -> dict[str, str]:
     return env
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``acs-up``."""
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``acs-up``."""
     p = command_parser("acs-up", __doc__)
     p.add_argument("-f", "--file", type=Path, action="append", default=None,
                    help="compose file (repeatable: later files override earlier ones, as "
@@ -166,7 +167,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--port", action="append", default=[], metavar="OLD=NEW",
                    help="run with port OLD remapped to NEW (repeatable)")
     add_zenoh_arguments(p)
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``acs-up``."""
+    args = build_parser().parse_args(argv)
     files = args.file or [Path("compose.yaml")]
     try:
         env = project_environment(files[0], _env_overrides(args.env))

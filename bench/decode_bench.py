@@ -13,7 +13,6 @@ K = 1) for that long with the client reading eagerly, then lazily, twice each.
 
 from __future__ import annotations
 
-import argparse
 import functools
 import gc
 import os
@@ -26,6 +25,7 @@ from acs_bridge.engine import EngineInfo
 from acs_bridge.messages import Command, Frame
 from acs_bridge.validate import read_frame
 from bench.measure import fixed_command, served, wargame_stepper
+from launch.cli import command_parser
 
 STEPS = 3
 """Steps of the fixed command before the frame that is read (so it carries events)."""
@@ -120,7 +120,7 @@ def served_lines(seconds: float) -> list[str]:
 
 def main() -> None:
     """Print the table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = command_parser("python -m bench.decode_bench", __doc__)
     parser.add_argument("--calls", type=int, default=5000,
                         help="timed calls of each case at K=1 (a fifth of them at K=1024)")
     parser.add_argument("--served", type=float, default=0.0, metavar="SECONDS",

@@ -11,12 +11,12 @@ bench.engine_track [--rate HZ]``.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import time
 
 import numpy as np
 
+from launch.cli import command_parser
 from sim_server.config import Scenario, load_scenario
 from sim_server.engine import AcsEngine
 from sim_server.engines.jsbsim_engine import FDM_RATE_HZ, JsbsimEngine
@@ -89,7 +89,7 @@ def steps_per_second(engine: AcsEngine, seconds: float = 2.0) -> float:
 
 def main(argv: list[str] | None = None) -> None:
     """Print the track-error table and the steps/s table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = command_parser("python -m bench.engine_track", __doc__)
     parser.add_argument("--rate", type=float, default=FDM_RATE_HZ, help="JSBSim rate, Hz")
     args = parser.parse_args(argv)
     print(f"track error of jsbsim (J3Cub, {args.rate:g} Hz) against the built-in kinematics")

@@ -16,7 +16,6 @@ the compiled step's agent-steps per second (K x N over its time). First the kern
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import os
 import statistics
@@ -25,6 +24,7 @@ import time
 import numpy as np
 
 from bench.timing import timings_us
+from launch.cli import command_parser
 from sim_server.config import Scenario, load_scenario
 from sim_server.engine import AcsEngine
 from sim_server.kernels.step import warm_up
@@ -73,8 +73,7 @@ def case(worlds: int, agents: int, budget_s: float) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     """Print the table (markdown) for the grid or the given K and N."""
-    p = argparse.ArgumentParser(prog="python -m bench.kernel_bench",
-                                description=__doc__.splitlines()[0])
+    p = command_parser("python -m bench.kernel_bench", __doc__)
     p.add_argument("--worlds", type=int, nargs="*", default=list(WORLDS))
     p.add_argument("--agents", type=int, nargs="*", default=list(AGENTS))
     p.add_argument("--budget", type=float, default=0.5,

@@ -48,7 +48,7 @@ from bench.measure import (
 from bench.placement import PLACEMENTS, placed
 from bench.tracing import CLIENT_MARKS, PHASES, Tracer, load_marks, ticks
 from launch.atomic import write_bytes_atomic
-from launch.cli import positive_int
+from launch.cli import command_parser, positive_int
 from launch.procs import check_alive, module, running
 
 WARMUP_TICKS = 300
@@ -57,9 +57,7 @@ WARMUP_TICKS = 300
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m bench.lockstep_budget``."""
-    p = argparse.ArgumentParser(prog="python -m bench.lockstep_budget",
-                                description="Per-phase time of a lockstep tick, measured in "
-                                            "the real two-process loop.")
+    p = command_parser("python -m bench.lockstep_budget", __doc__)
     p.add_argument("--ticks", type=positive_int, default=3000, help="timed ticks (3000)")
     p.add_argument("--worlds", type=positive_int, default=1,
                    help="K, worlds stepped together (default 1)")

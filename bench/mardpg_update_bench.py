@@ -1,4 +1,4 @@
-"""Milliseconds per update of MADDPG and of fast-MARDPG before and after issue 13 part 3.
+"""Milliseconds per update of MADDPG and of fast-MARDPG before and after its cheaper update.
 
 ``python -m bench.mardpg_update_bench`` fills one replay per learner as the trainer bench
 does (:class:`bench.trainer_bench.TrainerLoop`: the 3-UAV wargame, 16 worlds, default
@@ -22,7 +22,6 @@ cheaper fast-MARDPG update") has the figures.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import json
 import os
@@ -38,6 +37,7 @@ from agents.learn.mardpg import MARDPG
 from agents.learn.networks import LSTMState, RecurrentActor, unpack_state
 from agents.learn.replay import SequenceBatch
 from bench.trainer_bench import THREADS, TrainerLoop
+from launch.cli import command_parser
 
 REPEATS = 30
 """Timed repetitions of each variant (interleaved)."""
@@ -57,7 +57,7 @@ def _batch_major_preactivation(actor: RecurrentActor, obs_seq: torch.Tensor,
 
 
 def reference_update(learner: MARDPG, batch: SequenceBatch) -> dict[str, float]:
-    """fast-MARDPG's update before issue 13 part 3: batch-major actors, actor heads and
+    """fast-MARDPG's update before the cheaper one: batch-major actors, actor heads and
     critics on all B * W window steps, losses masked by ``batch.loss_mask``. The maths of
     :meth:`MARDPG.update`, bit for bit the old code's results (tests/test_mardpg_speed.py
     checks it against the golden fingerprint); kept as the baseline of this benchmark and
@@ -141,7 +141,7 @@ def measure(repeats: int = REPEATS) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run :func:`measure` and print its figures as JSON."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = command_parser("python -m bench.mardpg_update_bench", __doc__)
     parser.add_argument("--repeats", type=int, default=REPEATS,
                         help=f"timed repetitions of each variant (default {REPEATS})")
     args = parser.parse_args(argv)

@@ -22,6 +22,7 @@ from bench.pingpong import Pinger
 from bench.placement import placed
 from bench.timing import Timed, run_for
 from launch.procs import check_alive, module, running
+from launch.stack import ServerSpec, Stack
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 from sim_server.tuning import LARGE_BATCH_UAVS, keep_freed_memory
@@ -122,9 +123,8 @@ def served(worlds: int, seconds: float, link: Link = PLAIN, sim: str = "bench",
     """Lockstep ticks of a ``python -m apps.server`` child driven by one client (fixed
     command), placed on the CPUs as :mod:`bench.placement` says."""
     endpoint = free_loopback_endpoint(link.protocol)
-    args = module("apps.server", "--listen", endpoint, "--sim", sim, "--scenario", SCENARIO,
-                  "--agents", str(AGENTS), "--worlds", str(worlds), "--seed", str(SEED),
-                  "--log-level", "WARNING", *link.server.argv())
+    args = Stack(sim, link.server.argv(), endpoint=endpoint).server_command(
+        ServerSpec(SCENARIO, AGENTS, worlds, SEED))
     with placed(placement) as where:
         where.pin_server()
         with running(args, stdout=subprocess.DEVNULL) as proc:

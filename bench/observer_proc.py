@@ -12,7 +12,6 @@ once subscribed.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from dataclasses import asdict
@@ -21,6 +20,7 @@ from pathlib import Path
 from acs_bridge.client import Client
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
+from launch.cli import command_parser
 
 
 def ranges(values: list[int]) -> list[list[int]]:
@@ -36,7 +36,7 @@ def ranges(values: list[int]) -> list[list[int]]:
 
 def main(argv: list[str] | None = None) -> int:
     """Follow until stopped; write the seqs seen, what was lost and what was refused."""
-    p = argparse.ArgumentParser()
+    p = command_parser("python -m bench.observer_proc", __doc__)
     p.add_argument("--sim", required=True)
     p.add_argument("--connect", required=True)
     p.add_argument("--out", type=Path, required=True)

@@ -14,7 +14,6 @@ publishers use BLOCK congestion control. Two receive patterns are measured:
 
 from __future__ import annotations
 
-import argparse
 import queue
 import threading
 import time
@@ -24,6 +23,7 @@ import zenoh
 from acs_bridge.session import open_client, open_router
 from acs_bridge.wake_queue import WakeQueue
 from acs_bridge.zenoh_config import ZenohOptions, add_zenoh_arguments, zenoh_options
+from launch.cli import command_parser
 
 PING_KEY = "acs-bench/ping"
 """Key the ping side publishes on."""
@@ -148,8 +148,7 @@ class Pinger:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the pong process."""
-    p = argparse.ArgumentParser(prog="python -m bench.pingpong",
-                                description="Echo pings (the pong side of the raw benchmark).")
+    p = command_parser("python -m bench.pingpong", __doc__)
     p.add_argument("--listen", required=True, help="Zenoh endpoint to listen on, tcp/HOST:PORT")
     p.add_argument("--pattern", choices=PATTERNS, default="fifo", help="receive pattern")
     add_zenoh_arguments(p)

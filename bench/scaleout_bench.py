@@ -11,7 +11,6 @@ sims. Everything runs on this machine, so N servers share its cores.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import os
 import platform
@@ -20,7 +19,9 @@ import time
 
 from acs_bridge.client import Client
 from acs_bridge.session import free_loopback_endpoint
+from launch.cli import command_parser
 from launch.procs import check_alive, module, running
+from launch.stack import AGENT, ServerSpec, Stack
 
 
 def count_frames(clients: list[Client], seconds: float) -> tuple[list[int], float]:
@@ -51,18 +52,15 @@ def measure(n_servers: int, worlds: int, agents: int, seconds: float) -> dict[st
     with contextlib.ExitStack() as stack:
         procs = [stack.enter_context(quiet(module("apps.router", "--listen", router)))]
         for sim in sims:
-            procs.append(stack.enter_context(quiet(module(
-            "apps.server", "--listen", free_loopback_endpoint(), "--connect", router,
-                "--sim", sim, "--worlds", str(worlds), "--agents", str(agents),
-                "--log-level", "WARNING"))))
+            spec = ServerSpec(agents=agents, worlds=worlds, extra=("--connect", router))
+            procs.append(stack.enter_context(quiet(Stack(sim).server_command(spec))))
         clients = [stack.enter_context(Client(sim=sims[0], connect=router, agent="bench",
                                               timeout_s=60))]
         clients += [stack.enter_context(Client(sim=s, agent="bench", timeout_s=60,
                                                session=clients[0].session)) for s in sims[1:]]
         for sim in sims:
-            procs.append(stack.enter_context(quiet(module(
-                "apps.agent", "--sim", sim, "--connect", router, "--agent", "a" + sim,
-                "--log-level", "WARNING"))))
+            procs.append(stack.enter_context(quiet(Stack(sim, endpoint=router).client_command(
+                AGENT, "--agent", "a" + sim, "--log-level", "WARNING"))))
         for c in clients:   # warm-up: every agent is flying
             if c.next_frame(timeout_s=60) is None:
                 raise RuntimeError(f"no frame from acs/{c.sim}")
@@ -76,7 +74,7 @@ def measure(n_servers: int, worlds: int, agents: int, seconds: float) -> dict[st
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: print the figures side by side as a Markdown table."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = command_parser("python -m bench.scaleout_bench", __doc__)
     p.add_argument("--servers", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--worlds", type=int, default=16, help="K worlds per server")
     p.add_argument("--agents", type=int, default=3, help="UAVs per world")

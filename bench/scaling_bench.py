@@ -49,7 +49,7 @@ from bench.kernel_bench import SEED, WORLDS, engine_and_command
 from bench.scaling_report import format_report, write_plot
 from bench.timing import timings_us
 from launch.atomic import write_json_atomic
-from launch.cli import non_negative_int, positive_float, positive_int
+from launch.cli import command_parser, non_negative_int, positive_float, positive_int
 from sim_server.config import ScenarioError
 from sim_server.engine import AcsEngine
 from sim_server.kernels.step import warm_up
@@ -276,8 +276,7 @@ def check_output(parser: argparse.ArgumentParser, flag: str, path: Path | None) 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m bench.scaling_bench``."""
-    p = argparse.ArgumentParser(prog="python -m bench.scaling_bench",
-                                description=__doc__.splitlines()[0])
+    p = command_parser("python -m bench.scaling_bench", __doc__)
     p.add_argument("--worlds", type=positive_int, nargs="+", default=list(WORLDS),
                    help="K values (default %(default)s)")
     p.add_argument("--agents", type=positive_int, nargs="+", default=list(AGENTS),

@@ -34,7 +34,7 @@ from typing import Any
 from acs_bridge.zenoh_config import ZenohOptions
 from bench import measure
 from launch.atomic import write_json_atomic
-from launch.cli import int_within, positive_float
+from launch.cli import command_parser, int_within, positive_float
 from launch.procs import module
 from launch.secure.configs import CONFIG_FILE
 
@@ -113,8 +113,7 @@ def print_table(doc: dict[str, Any]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m bench.secure_bench``."""
-    p = argparse.ArgumentParser(prog="python -m bench.secure_bench",
-                                description=__doc__.splitlines()[0])
+    p = command_parser("python -m bench.secure_bench", __doc__)
     p.add_argument("--seconds", type=positive_float, default=3.0,
                    help="timed seconds per variant and round")
     p.add_argument("--rounds", type=int_within(1, 65536), default=3, help="rounds of the three")

@@ -46,6 +46,7 @@ from acs_bridge.shm_frames import (
 from acs_bridge.zenoh_config import ZenohOptions, add_zenoh_arguments, zenoh_options
 from bench.pingpong import PING_KEY, PONG_KEY, Pinger
 from bench.timing import Timed, run_for
+from launch.cli import command_parser
 from launch.procs import Child, module
 
 MODES = ("tcp", "implicit", "explicit", "forced")
@@ -198,8 +199,7 @@ def run(sizes: list[int], modes: list[str] | None, seconds: float, base: ZenohOp
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of the benchmark (and of its frame side, ``--serve``)."""
-    p = argparse.ArgumentParser(prog="python -m bench.shm_bench", description=__doc__.split(
-        "\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = command_parser("python -m bench.shm_bench", __doc__)
     p.add_argument("--seconds", type=float, default=2.0, help="timed window per measurement")
     p.add_argument("--sizes", default="1550000,2500", help="payload sizes, comma-separated")
     p.add_argument("--modes", default=None, help=f"comma-separated subset of {MODES}")

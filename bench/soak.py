@@ -40,11 +40,13 @@ from acs_bridge import keys
 from acs_bridge.messages import frame_from_bytes
 from acs_bridge.session import free_loopback_endpoint, open_client
 from launch.atomic import write_json_atomic
-from launch.procs import Child, module, running
+from launch.cli import command_parser
+from launch.procs import Child, running
+from launch.stack import AGENT, EVALUATOR, TRAINER, VISUALISER, ServerSpec, Stack
 
 SIM = "soak"
 GOAL_MB_PER_MIN = 1.0
-"""The issue's goal for every process's memory slope."""
+"""The goal for every process's memory slope."""
 DEFAULT_BUFFER = 2_000_000
 """Trainer replay buffer (transitions) of ``--trainer``: at K = 256 and the ~130 ticks/s
 measured with the training agent it fills in about a minute of flying (the agent waits some
@@ -71,20 +73,20 @@ def slope_mb_per_min(times_s: list[float], values: list[float]) -> float:
 
 def commands(args: argparse.Namespace, endpoint: str, folder: Path) -> dict[str, list[str]]:
     """The command line of every process of the run, by name (the consumer last but viz)."""
-    common = ["--sim", SIM, "--connect", endpoint, "--log-level", "WARNING"]
-    out = {"server": module("apps.server", "--listen", endpoint, "--sim", SIM, "--worlds",
-                            str(args.worlds), "--agents", "3", "--log-level", "WARNING")}
+    stack = Stack(SIM, endpoint=endpoint)
+    quiet = ("--log-level", "WARNING")
+    out = {"server": stack.server_command(ServerSpec(agents=3, worlds=args.worlds))}
     if args.trainer:
-        out["agent"] = module("apps.agent", *common, "--train", "--idle-timeout", "600")
-        out["trainer"] = module("apps.trainer", *common, "--out", str(folder / "train"),
+        out["agent"] = stack.client_command(AGENT, *quiet, "--train", "--idle-timeout", "600")
+        out["trainer"] = stack.client_command(TRAINER, *quiet, "--out", str(folder / "train"),
                                 "--set", "batch_size=64", "--set", "warmup_steps=1000",
                                 "--set", f"buffer_size={args.buffer_size}",
                                 "--checkpoint-every", "120", "--idle-timeout", "600")
     else:
-        out["agent"] = module("apps.agent", *common, "--idle-timeout", "600")
-        out["evaluator"] = module("apps.evaluator", *common, "--idle-timeout", "600",
-                                  "--out", str(folder / "eval.json"))
-    out["viz"] = module("apps.viz", *common, "--out", str(folder / "soak.rrd"))
+        out["agent"] = stack.client_command(AGENT, *quiet, "--idle-timeout", "600")
+        out["evaluator"] = stack.client_command(EVALUATOR, *quiet, "--idle-timeout", "600",
+                                                "--out", str(folder / "eval.json"))
+    out["viz"] = stack.client_command(VISUALISER, *quiet, "--out", str(folder / "soak.rrd"))
     return out
 
 
@@ -213,7 +215,7 @@ def report(args: argparse.Namespace, result: dict[str, Any], summary: dict[str, 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the soak, print the summary table; exit 1 if a process died."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = command_parser("python -m bench.soak", __doc__)
     p.add_argument("--minutes", type=float, default=10.0)
     p.add_argument("--worlds", type=int, default=256, help="K batched worlds")
     p.add_argument("--interval", type=float, default=10.0, help="seconds between samples")

@@ -23,7 +23,6 @@ stops growing) and is then told to stop. One line per kind prints both rates sid
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -37,15 +36,17 @@ import zenoh
 
 from acs_bridge import keys
 from acs_bridge.messages import frame_from_bytes
-from acs_bridge.session import free_loopback_endpoint, open_client
+from acs_bridge.session import open_client
 from launch.atomic import write_json_atomic
-from launch.procs import Child, module
+from launch.cli import command_parser
+from launch.procs import Child
+from launch.stack import AGENT, EVALUATOR, READY_LINES, TRAINER, VISUALISER, ServerSpec, Stack
 
 SIM = "stall"
 KINDS = ("observer", "evaluator", "viz", "trainer", "frame-key")
 """Observer kinds, in the order they run."""
 GOAL = 0.9
-"""The issue's goal: lockstep keeps at least this share of its rate."""
+"""The goal: lockstep keeps at least this share of its rate."""
 HOLD_S = 600.0
 """The server's command timeout: once the agent is stopped the server must not step on its
 own (after 5 s, the default, it would) while the observer catches up, or the count of frames
@@ -126,18 +127,19 @@ def observer_command(kind: str, endpoint: str, out: Path,
                      extra_args: tuple[str, ...] = ()) -> tuple[list[str], str]:
     """The observer's command line (``extra_args`` appended) and the line it prints once it
     follows the stream."""
-    common = ["--sim", SIM, "--connect", endpoint, *extra_args]
+    stack = Stack(SIM, endpoint=endpoint)
     if kind in ("observer", "frame-key"):
         extra = ["--frame-key"] if kind == "frame-key" else []
-        return module("bench.observer_proc", *common, "--out", str(out), *extra), "ready"
+        return stack.client_command("bench.observer_proc", *extra_args, "--out", str(out),
+                                    *extra), "ready"
     if kind == "evaluator":
-        return module("apps.evaluator", *common, "--out", str(out),
-                      "--idle-timeout", "600"), "evaluator: listening"
+        return stack.client_command(EVALUATOR, *extra_args, "--out", str(out),
+                                    "--idle-timeout", "600"), READY_LINES[EVALUATOR]
     if kind == "viz":
-        return module("apps.viz", *common, "--out", str(out), "--nice", "0"), \
-            "acs-viz: following"
-    return module("apps.trainer", *common, "--out", str(out), "--progress-every",
-                  "1", *TRAINER_SETS), "trainer"
+        return stack.client_command(VISUALISER, *extra_args, "--out", str(out), "--nice",
+                                    "0"), "acs-viz: following"
+    return stack.client_command(TRAINER, *extra_args, "--out", str(out), "--progress-every",
+                                "1", *TRAINER_SETS), "trainer"
 
 
 def outcome(kind: str, observer: Child, out: Path, published: int) -> dict[str, Any]:
@@ -165,18 +167,17 @@ def run_kind(kind: str, warm_s: float, stop_s: float, folder: Path,
              observer_args: tuple[str, ...] = ()) -> dict[str, Any]:
     """One stall measurement with one observer kind (``server_args``, ``observer_args``: more
     flags for the server and the observer)."""
-    endpoint = free_loopback_endpoint()
+    stack = Stack(SIM)
+    endpoint = stack.endpoint
     out = folder / {"viz": f"{kind}.rrd", "trainer": kind}.get(kind, f"{kind}.json")
-    server = Child(module("apps.server", "--listen", endpoint, "--sim", SIM, "--scenario",
-                          "wargame", "--agents", "3", "--log-level", "WARNING",
-                          "--command-timeout", str(HOLD_S), *server_args))
+    server = Child(stack.server_command(ServerSpec(agents=3, command_timeout_s=HOLD_S,
+                                                   extra=tuple(server_args))))
     argv, ready = observer_command(kind, endpoint, out, observer_args)
     observer = Child(argv, stream="stdout" if kind in ("trainer", "evaluator") else "stderr")
     agent = None
     try:
         observer.wait_line(ready, timeout_s=60)
-        agent = Child(module("apps.agent", "--sim", SIM, "--connect", endpoint,
-                             "--log-level", "WARNING"))
+        agent = Child(stack.client_command(AGENT, "--log-level", "WARNING"))
         with open_client(endpoint) as session:
             wait_flying(session)
             running = rate(session, warm_s)
@@ -214,7 +215,7 @@ def line(result: dict[str, Any], stop_s: float) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the stall measurements; print a line per observer kind."""
-    p = argparse.ArgumentParser(prog="stall_bench", description=__doc__.splitlines()[0])
+    p = command_parser("python -m bench.stall_bench", __doc__)
     p.add_argument("--stop", type=float, default=20.0, help="seconds the observer is stopped")
     p.add_argument("--warm", type=float, default=5.0, help="seconds measured before")
     p.add_argument("--kinds", default=",".join(KINDS), help=f"some of {','.join(KINDS)}")

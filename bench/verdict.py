@@ -31,7 +31,7 @@ TARGETS = (("lockstep >= 0.9 x raw", "lockstep_over_raw", 0.9, False),
            ("lockstep > mpe2", "lockstep_over_mpe2", 1.0, True),
            ("batched >= 5e6 agent-steps/s", "batched_agent_steps_per_s", 5e6, False),
            ("batched >= 4 x vmas", "batched_over_vmas", 4.0, False))
-"""(name, ratio or figure judged, goal, strictly above) of each target of issue 2."""
+"""(name, ratio or figure judged, goal, strictly above) of each speed target."""
 
 
 def ratios(figures: dict[str, float | None]) -> dict[str, float | None]:

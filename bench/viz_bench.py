@@ -34,14 +34,15 @@ import rerun as rr
 
 from acs_bridge.client import Client
 from acs_bridge.messages import RemoteInfo
-from acs_bridge.session import free_loopback_endpoint
 from agents.viz.analytics import disable_rerun_analytics
 from agents.viz.feed import MonitorFeed
 from agents.viz.logger import RerunLogger
 from agents.viz.recorder import Recorder
 from bench.measure import AGENTS, SCENARIO, SEED, fixed_command
 from bench.timing import run_for
+from launch.cli import command_parser
 from launch.procs import Child, module, running, start
+from launch.stack import VISUALISER, ServerSpec, Stack
 
 SIM = "vizbench"
 """Simulation id of the benchmark server."""
@@ -80,9 +81,9 @@ class VizChild:
     """An ``acs-viz`` child recording to ``save``; its stderr is read by a thread."""
 
     def __init__(self, endpoint: str, save: Path, extra: tuple[str, ...] = ()) -> None:
-        self.child = Child(module("apps.viz", "--sim", SIM, "--connect", endpoint,
-                                  "--out", str(save), "--connect-timeout", str(READY_TIMEOUT_S),
-                                  *extra), stream="stderr")
+        self.child = Child(Stack(SIM, endpoint=endpoint).client_command(
+            VISUALISER, "--out", str(save), "--connect-timeout", str(READY_TIMEOUT_S), *extra),
+            stream="stderr")
         self.popen = self.child.popen
         try:
             self.child.wait_line(lambda line: line.startswith("acs-viz: following"),
@@ -162,9 +163,9 @@ def logging_rate(info: RemoteInfo, payloads: list[bytes], batch: int, folder: Pa
 
 def measure(args: argparse.Namespace, folder: Path) -> dict[str, Any]:
     """Every figure of one run."""
-    endpoint = free_loopback_endpoint()
-    server = module("apps.server", "--listen", endpoint, "--sim", SIM, "--scenario", SCENARIO,
-                    "--agents", str(AGENTS), "--seed", str(SEED), "--log-level", "WARNING")
+    stack = Stack(SIM)
+    endpoint = stack.endpoint
+    server = stack.server_command(ServerSpec(SCENARIO, AGENTS, seed=SEED))
     with running(server, stdout=subprocess.DEVNULL), Client(
             sim=SIM, connect=endpoint, agent="bench", timeout_s=READY_TIMEOUT_S) as client:
         client.reset(seed=SEED)
@@ -211,7 +212,7 @@ def markdown(doc: dict[str, Any]) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of the benchmark."""
-    p = argparse.ArgumentParser(prog="viz_bench", description=__doc__.splitlines()[0])
+    p = command_parser("python -m bench.viz_bench", __doc__)
     p.add_argument("--seconds", type=float, default=5.0, help="length of each lockstep phase")
     p.add_argument("--rounds", type=int, default=3, help="without/with rounds")
     p.add_argument("--frames", type=int, default=4000, help="frames for the logging rate")

@@ -57,13 +57,20 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     def _get_help_string(self, action: argparse.Action) -> str:
         text = plain(action.help or "")
         default = action.default
-        if ("default" in text or default in (None, False, argparse.SUPPRESS, [], "")
+        if ("default" in text or not shows_default(default)
                 or action.option_strings == [] or isinstance(action, _NO_DEFAULT_ACTIONS)):
             return text
         return f"{text} (default: {'%(default)s'})" if text else "(default: %(default)s)"
 
 
 _NO_DEFAULT_ACTIONS = (argparse._HelpAction, argparse._VersionAction)
+
+
+def shows_default(default: object) -> bool:
+    """Whether a flag's default is worth showing (not None, False, suppressed or empty; 0 is
+    shown)."""
+    return not (default is None or default is False or default is argparse.SUPPRESS
+                or default == [] or default == "")
 
 
 def command_parser(prog: str, doc: str | None, **kwargs: object) -> argparse.ArgumentParser:

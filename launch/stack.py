@@ -62,38 +62,42 @@ READY_TIMEOUT_S = 120.0
 
 @dataclass(frozen=True)
 class ServerSpec:
-    """What a stack's server serves: its ``acs-server`` flags beyond the endpoint and sim."""
+    """What a stack's server serves: its ``acs-server`` flags beyond the endpoint and sim
+    (a field left None leaves the server's own default)."""
 
-    scenario: str = "wargame"
+    scenario: str | None = "wargame"
     """Built-in scenario name or TOML file."""
-    agents: int = 3
+    agents: int | None = 3
     """UAVs per world."""
-    worlds: int = 1
+    worlds: int | None = 1
     """K worlds stepped together."""
-    seed: int = 0
+    seed: int | None = 0
     """Seed of the layouts."""
     engine: str | None = None
-    """``acs-server --engine``; None: the server's default."""
+    """``acs-server --engine``."""
     command_timeout_s: float | None = None
-    """``acs-server --command-timeout``; None: the server's default."""
-    idle_timeout_s: float = SERVER_IDLE_EXIT_S
+    """``acs-server --command-timeout``."""
+    idle_timeout_s: float | None = SERVER_IDLE_EXIT_S
     """``acs-server --idle-timeout``: a server a launcher starts exits this long after its
     last client, should the launcher vanish without stopping it."""
-    log_level: str = "WARNING"
+    log_level: str | None = "WARNING"
     """``acs-server --log-level``."""
     extra: tuple[str, ...] = ()
     """Any other ``acs-server`` flags."""
 
     def argv(self) -> list[str]:
         """The ``acs-server`` flags of this spec."""
-        out = ["--scenario", self.scenario, "--agents", str(self.agents),
-               "--worlds", str(self.worlds), "--seed", str(self.seed)]
-        if self.engine is not None:
-            out += ["--engine", self.engine]
-        if self.command_timeout_s is not None:
-            out += ["--command-timeout", f"{self.command_timeout_s:g}"]
-        out += ["--idle-timeout", f"{self.idle_timeout_s:g}", "--log-level", self.log_level]
+        flags = (("--scenario", self.scenario), ("--agents", self.agents),
+                 ("--worlds", self.worlds), ("--seed", self.seed), ("--engine", self.engine),
+                 ("--command-timeout", self.command_timeout_s),
+                 ("--idle-timeout", self.idle_timeout_s), ("--log-level", self.log_level))
+        out = [x for flag, value in flags if value is not None
+               for x in (flag, f"{value:g}" if isinstance(value, float) else str(value))]
         return out + list(self.extra)
+
+
+RAW = ServerSpec(None, None, None, None, idle_timeout_s=None, log_level=None)
+"""A spec that passes no flag of its own (its ``extra`` says everything)."""
 
 
 class Stack:

@@ -1,4 +1,4 @@
-"""The ablation's sections of ``docs/results.md``: goals of issue 13, the rows, the full runs.
+"""The ablation's sections of ``docs/results.md``: the goals, the rows, the full runs.
 
 Reads the :class:`~study.results_doc.RunRecord` of every variant run
 (:mod:`study.ablation`: ``run.json`` names a ``variant``); nothing here trains.
@@ -22,7 +22,7 @@ from study.results_doc import (
 )
 
 GOALS = {3: (0.80, 429.0, 2.9), 4: (0.70, 612.0, 3.8)}
-"""Issue 13's goals per UAV count: (success rate, steps, arrivals per episode)."""
+"""The goals per UAV count: (success rate, steps, arrivals per episode)."""
 
 HEADER = ("| variant | change | seed | training (min) | ticks | updates | eval episodes | "
           "steps per episode | arrivals per episode | UAVs detected per episode | success |\n"
@@ -63,7 +63,7 @@ def _full_groups(records: list[RunRecord]) -> dict[tuple[int, str], list[RunReco
 
 
 SEEDS_ASKED = 3
-"""Seeds the issue asks for each goal."""
+"""Seeds each goal is judged on."""
 
 
 def _best(groups: dict[str, list[RunRecord]]) -> tuple[str, list[RunRecord], dict[str, float]]:
@@ -80,7 +80,7 @@ def _said(name: str, full: list[RunRecord], got: dict[str, float]) -> str:
 
 
 def goal_lines(records: list[RunRecord], flown: Sequence[RunRecord] = ()) -> list[str]:
-    """One line per goal of issue 13, judged on the means over the seeds of each full variant
+    """One line per goal, judged on the means over the seeds of each full variant
     and each group of ``flown`` records (a trained policy flown with other flight options):
     the group with the best mean success is named; a goal is reached only by a group of
     :data:`SEEDS_ASKED` seeds whose means reach all three figures, and the best such group
@@ -132,7 +132,7 @@ def ablation_parts(records: list[RunRecord], changes: dict[str, str],
     order = list(changes)
     screen.sort(key=lambda r: (r.run["agents"], order.index(r.run["variant"])
                                if r.run["variant"] in order else len(order)))
-    parts = ["## Issue 13: learned policies that avoid the radars", "### Goals",
+    parts = ["## Learned policies that avoid the radars", "### Goals",
              "\n".join(goal_lines(records, flown))]
     if screen:
         parts += ["### Ablation (screening: one change at a time, same budget, seed 0)",

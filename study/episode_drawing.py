@@ -3,7 +3,7 @@
 :func:`plot_episodes` turns rows of (label, episodes) into a PNG: the area, each radar's
 detection disc, the targets (found or not), every UAV's track with its start, end and first
 detection; each panel is titled with the evaluator's outcome (:func:`outcome_text`).
-``study.episode_pictures`` flies the episodes (its ``EpisodeTrack`` records) and
+``study.episode_pictures`` flies the episodes (``study.episode_tracks`` records) and
 writes the file.
 """
 
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from study.episode_pictures import EpisodeTrack
+    from study.episode_tracks import EpisodeTrack
 
 UAV_COLOURS = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:cyan")
 """Track colour of each UAV (red is the radars', green the found targets')."""

@@ -35,18 +35,16 @@ import contextlib
 import subprocess
 import sys
 from collections.abc import Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from acs_bridge.client import Client, GatewayError, GatewayTimeoutError
+from acs_bridge.client import Client, GatewayError
 from acs_bridge.engine import EngineInfo
 from acs_bridge.events import EventKind
 from acs_bridge.messages import Frame
 from acs_bridge.pettingzoo_env import Backend
-from acs_bridge.session import RouterUnreachableError, free_loopback_endpoint
-from agents.evaluation.metrics import EpisodeRecord, EpisodeTracker
+from agents.evaluation.metrics import EpisodeTracker
 from agents.learn.checkpoint import CheckpointError
 from agents.pilots.decisions import FramePolicy
 from agents.pilots.learned import LearnedPolicy
@@ -54,9 +52,11 @@ from agents.pilots.options import with_options
 from agents.pilots.planner import RadarAwarePlanner
 from agents.pilots.shipped import best_group
 from launch.atomic import write_bytes_atomic
-from launch.procs import module, start, stop_all
-from launch.watch import SERVER_IDLE_EXIT_S, ChildFailedError, wait_until_serving
+from launch.cli import add_out, command_parser, non_negative_int, positive_int
+from launch.stack import ServerSpec, Stack
+from launch.watch import ChildFailedError
 from study.episode_drawing import outcome_text, plot_episodes
+from study.episode_tracks import EpisodeTrack, Sighting
 from study.reproduce import EVAL_WORLDS, POLICIES_DIR
 from study.results_doc import ALGO_NAMES, episodes_figure
 
@@ -72,56 +72,6 @@ OLD_GROUP = "wargame3-maddpg"
 """The Table-1 policy: MADDPG trained and flown without the shield."""
 SIM = "pictures"
 """Simulation id of the server flown."""
-
-@dataclass(frozen=True)
-class Sighting:
-    """Something that happened to one UAV on one step: a detection or an arrival."""
-
-    step: int
-    """Episode step (the index of the track point where it happened)."""
-    uav: int
-    """UAV index."""
-    other: int
-    """The radar (detection) or target (arrival) index."""
-
-
-@dataclass
-class EpisodeTrack:
-    """One world's episode from its start: layout, tracks, detections, arrivals, outcome."""
-
-    world: int
-    """World index (its first episode is the one recorded)."""
-    radars: np.ndarray
-    """(R, 3) radar positions, ENU metres."""
-    ranges: np.ndarray
-    """(R,) radar detection ranges, metres."""
-    targets: np.ndarray
-    """(T, 3) target positions, ENU metres."""
-    tracks: list[np.ndarray]
-    """Per step from the start, the (N, 3) UAV positions, ENU metres (see :attr:`track`)."""
-    found: np.ndarray
-    """(T,) which targets were found by the last recorded step."""
-    detections: list[Sighting] = field(default_factory=list)
-    """Every time a UAV entered a radar's range."""
-    arrivals: list[Sighting] = field(default_factory=list)
-    """Every target found, with the UAV credited."""
-    outcome: EpisodeRecord | None = None
-    """The evaluator's record of the episode; None while it runs (or when cut short)."""
-
-    @property
-    def track(self) -> np.ndarray:
-        """(S + 1, N, 3) UAV positions: the start, then after each step."""
-        return np.stack(self.tracks)
-
-    @property
-    def steps(self) -> int:
-        """Steps recorded."""
-        return len(self.tracks) - 1
-
-    def first_detection(self, uav: int) -> Sighting | None:
-        """Where ``uav`` was first detected, or None if it never was."""
-        return next((s for s in self.detections if s.uav == uav), None)
-
 
 def start_track(frame: Frame, world: int) -> EpisodeTrack:
     """The record of ``world``'s episode that ``frame`` (a reset frame) starts."""
@@ -205,28 +155,10 @@ def default_rows(policies: Path) -> list[tuple[str, str]]:
 def served(worlds: int, seed: int = EVAL_SEED) -> Iterator[Client]:
     """A lockstep client of a ``wargame`` server of ``worlds`` worlds started for the block
     (a child process on a free loopback endpoint), stopped afterwards."""
-    endpoint = free_loopback_endpoint()
-    server = start(module("apps.server", "--listen", endpoint, "--sim", SIM, "--scenario", SCENARIO,
-        "--agents", str(AGENTS), "--worlds", str(worlds), "--seed", str(seed),
-        "--command-timeout", "60", "--idle-timeout", str(SERVER_IDLE_EXIT_S),
-        "--log-level", "WARNING"))
-    clients: list[Client] = []
-
-    def answers() -> bool:
-        try:
-            clients.append(Client(sim=SIM, connect=endpoint, agent="pictures", timeout_s=2.0))
-        except (GatewayTimeoutError, RouterUnreachableError):
-            return False
-        return True
-
-    try:
-        wait_until_serving(server, answers)
-        client = clients[0]
-        client.timeout_s = 60.0
-        with client:
+    with Stack(SIM) as stack:
+        stack.start_server(ServerSpec(SCENARIO, AGENTS, worlds, seed, command_timeout_s=60))
+        with Client(sim=SIM, connect=stack.endpoint, agent="pictures", timeout_s=60.0) as client:
             yield client
-    finally:
-        stop_all([server])
 
 
 def fly_rows(specs: list[tuple[str, str]], episodes: int, worlds: int = EVAL_WORLDS,
@@ -245,17 +177,15 @@ def fly_rows(specs: list[tuple[str, str]], episodes: int, worlds: int = EVAL_WOR
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
-    p = argparse.ArgumentParser(prog="python -m study.episode_pictures",
-                                description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="PNG to write")
-    p.add_argument("--episodes", type=int, default=6, help="evaluation layouts (columns; 6)")
+    p = command_parser("python -m study.episode_pictures", __doc__)
+    add_out(p, "the PNG", DEFAULT_OUT)
+    p.add_argument("--episodes", type=positive_int, default=6, help="evaluation layouts (columns)")
     p.add_argument("--policies", type=Path, default=POLICIES_DIR,
                    help="folder of the shipped policies and best.json")
-    p.add_argument("--worlds", type=int, default=EVAL_WORLDS,
+    p.add_argument("--worlds", type=positive_int, default=EVAL_WORLDS,
                    help="worlds stepped together (the evaluation's, for its very episodes)")
-    p.add_argument("--seed", type=int, default=EVAL_SEED, help="layout seed")
-    p.add_argument("--max-steps", type=int, default=None,
+    p.add_argument("--seed", type=non_negative_int, default=EVAL_SEED, help="layout seed")
+    p.add_argument("--max-steps", type=positive_int, default=None,
                    help="stop after this many steps (unfinished episodes are marked cut)")
     return p
 

@@ -1,4 +1,4 @@
-"""Issue 13 part 4: the TorchRL peers, trained and evaluated like the reproduction's runs.
+"""The TorchRL peers, trained and evaluated like the reproduction's runs.
 
 Each :class:`PeerRun` is one ``python -m study.peers.torchrl_train`` run (TorchRL's own MAPPO
 or MADDPG on our PettingZoo env, :mod:`study.peers`) followed by the same evaluation as every
@@ -44,7 +44,7 @@ class PeerRun:
     seed: int
     """Seed of torch, the env and the layouts during training."""
     minutes: float = MAX_MINUTES
-    """Wall-clock training budget: the issue's 30 minutes, as our runs."""
+    """Wall-clock training budget: 30 minutes, as our full runs."""
     scenario: str = "wargame"
     agents: int = 3
 

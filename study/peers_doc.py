@@ -1,4 +1,4 @@
-"""The peers' section of ``docs/results.md`` (issue 13, part 4): TorchRL beside our learners.
+"""The peers' section of ``docs/results.md``: TorchRL beside our learners.
 
 Reads the :class:`~study.results_doc.RunRecord` of every peer run
 (:mod:`study.peer_runs`: ``run.json`` names a ``library``) and, for comparison, our
@@ -7,7 +7,7 @@ runs of the same task with the same kind of budget; nothing here trains.
 
 from __future__ import annotations
 
-from study.results_doc import HEADER, RunRecord, _row
+from study.results_doc import HEADER, RunRecord, table_row
 
 PEER_NAMES = {"torchrl-mappo": "TorchRL MAPPO", "torchrl-maddpg": "TorchRL MADDPG"}
 """How each peer algorithm is named in the document."""
@@ -50,13 +50,13 @@ def peers_parts(records: list[RunRecord]) -> list[str]:
     if not peers:
         return []
     by_name = {r.name: r for r in records}
-    rows = [_row(f"{PEER_NAMES.get(r.run['algo'], r.run['algo'])}, seed {r.run['seed']}", r)
+    rows = [table_row(f"{PEER_NAMES.get(r.run['algo'], r.run['algo'])}, seed {r.run['seed']}", r)
             for r in peers]
-    rows += [_row(label, by_name[name]) for name, label in OURS if name in by_name]
+    rows += [table_row(label, by_name[name]) for name, label in OURS if name in by_name]
     ours = [by_name[name] for name, _ in OURS if name in by_name]
     budget = [f"- `{r.name}`: {_budget(r)} in {r.run['train_wall_s'] / 60:.1f} min"
               for r in (*peers, *ours)]
-    return ["## Peers: TorchRL on our PettingZoo env (issue 13, part 4)",
+    return ["## Peers: TorchRL on our PettingZoo env",
             "TorchRL 0.15's own MAPPO and MADDPG, trained through our PettingZoo `ParallelEnv` "
             "unchanged (`study/peers`, docs/peers.md) for the same wall clock as our runs, "
             "then flown by `acs-demo` as an exported actor over the same 1000 evaluation "

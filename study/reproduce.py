@@ -35,14 +35,14 @@ TRAIN_SETTINGS = ("--worlds", "32", "--set", "batch_size=256", "--set", "update_
 """What every reproduction run adds to ``acs-train`` (docs/training.md, First experiments:
 a smaller batch and an update every second tick see ten times more experience per minute)."""
 MAX_MINUTES = 30.0
-"""The issue's wall-clock limit per run (a resumed run counts with the one it continues)."""
+"""The wall-clock limit per run (a resumed run counts with the one it continues)."""
 CONTINUED = (("wargame", 3, "mardpg"), ("wargame", 4, "mardpg"))
 """Runs whose seed 0 is resumed to the 30 minutes: fast-MARDPG, whose updates cost more."""
 PARTIAL = ("wargame_po", 3)
-"""Issue 13 part 3's task where memory should matter: the 3-UAV wargame with radars seen only
+"""The task where memory should matter: the 3-UAV wargame with radars seen only
 within a sensing range; MADDPG and fast-MARDPG get the full 30 minutes each (seeds 0, 1, 2)."""
 EVAL_EPISODES = 1000
-"""Episodes of each evaluation (the issue's 1000)."""
+"""Episodes of each evaluation (1000, as the paper's Table 1)."""
 EVAL_WORLDS = 32
 """Worlds of each evaluation."""
 
@@ -64,7 +64,7 @@ class Run:
     continues: str = ""
     """Name of the run whose final checkpoint this one resumes ("": a fresh start)."""
     variant: str = ""
-    """Name of a variant of the settings (issue 13's ablation, :mod:`study.ablation`);
+    """Name of a variant of the settings (the ablation, :mod:`study.ablation`);
     "": the reproduction's settings. Part of the run's name and group."""
     sets: tuple[str, ...] = ()
     """The variant's ``--set KEY=VALUE`` items, added after :data:`TRAIN_SETTINGS`."""
@@ -107,7 +107,7 @@ class Run:
 
 
 def default_runs(minutes: float = 12.0, spread_minutes: float = 5.0) -> list[Run]:
-    """The issue's matrix: wargame with 3 UAVs (3 seeds each), with 4 (1 seed each), spread;
+    """The reproduction's matrix: wargame with 3 UAVs (3 seeds each), with 4 (1 seed each), spread;
     and the partially observed wargame (:data:`PARTIAL`, seeds 0, 1 and 2, 30 minutes each)."""
     runs = [Run("wargame", 3, algo, seed, minutes)
             for seed in (0, 1, 2) for algo in ("mardpg", "maddpg")]
@@ -115,7 +115,7 @@ def default_runs(minutes: float = 12.0, spread_minutes: float = 5.0) -> list[Run
     runs += [Run(*PARTIAL, algo, seed, MAX_MINUTES)
              for seed in (0, 1, 2) for algo in ("mardpg", "maddpg")]
     runs += [Run("spread", 3, algo, 0, spread_minutes) for algo in ("mardpg", "maddpg")]
-    if minutes < MAX_MINUTES:   # what the issue's full 30 minutes buy: seed 0 continued
+    if minutes < MAX_MINUTES:   # what the full 30 minutes buy: seed 0 continued
         runs += [Run(scenario, agents, algo, 0, MAX_MINUTES - minutes,
                      continues=f"{scenario}{agents}-{algo}-s0")
                  for scenario, agents, algo in CONTINUED]

@@ -83,7 +83,8 @@ def _train_minutes(record: RunRecord) -> str:
     return "—" if wall is None else f"{wall / 60:.1f}"
 
 
-def _row(label: str, record: RunRecord) -> str:
+def table_row(label: str, record: RunRecord) -> str:
+    """One row of a results table (the columns of :data:`HEADER`) for ``record``."""
     r = record.report
     return (f"| {label} | {r['episodes']} | {_cell(r, 'steps_per_episode')} | "
             f"{_cell(r, 'arrivals_per_episode')} | {_cell(r, 'detections_per_episode')} | "
@@ -126,7 +127,7 @@ def table_section(scenario: str, agents: int, records: list[RunRecord]) -> str:
                                                f"seed {record.run['seed']}")
             if record.run.get("continues"):
                 label += f" (continues {record.run['continues']})"
-            lines.append(_row(label, record))
+            lines.append(table_row(label, record))
         if len(by_algo.get(algo, [])) > 1:
             lines.append(_mean_of_seeds(f"ours, {ALGO_NAMES[algo]}", by_algo[algo]))
     return "\n".join(lines)
@@ -183,8 +184,8 @@ def transfer_section(records: list[RunRecord]) -> list[str]:
         source = by_name.get(source_name)
         if source is not None and source_name not in shown:
             shown.add(source_name)
-            lines.append(_row(f"{source.name} on the built-in engine", source))
-        lines.append(_row(f"{source_name} on the {record.run['engine']} engine", record))
+            lines.append(table_row(f"{source.name} on the built-in engine", source))
+        lines.append(table_row(f"{source_name} on the {record.run['engine']} engine", record))
     engines = list(dict.fromkeys(r.run["engine"] for r in moved))
     titles = [ENGINE_TITLES.get(e, e) for e in engines]
     speeds = "; ".join(ENGINE_SPEEDS[e] for e in engines if e in ENGINE_SPEEDS)
@@ -235,8 +236,8 @@ def flown_section(records: list[RunRecord]) -> list[str]:
             source = by_name.get(record.run.get("source", ""))
             if source is not None and source.name not in shown:
                 shown.add(source.name)
-                lines.append(_row(f"{source.name} as trained", source))
-            lines.append(_row(f"{record.run.get('source', '?')} flown with {options}", record))
+                lines.append(table_row(f"{source.name} as trained", source))
+            lines.append(table_row(f"{record.run.get('source', '?')} flown with {options}", record))
         if len(members) > 1:
             sources = [by_name[m.run["source"]] for m in members if m.run["source"] in by_name]
             if len(sources) == len(members):
@@ -353,6 +354,7 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     parts.append("## Exact commands")
     parts.append("As each run was started, from its `run.json`. Flags renamed since then: "
                  "`--json` and `--save` are `--out`, `--idle-exit` is `--idle-timeout`, "
+                 "the scenario files of `agents/study/scenarios/` are in `study/scenarios/`, "
                  "`--no-bar` is still accepted, and flight options given with `--set` "
                  "(`shield_margin_m`, `homing_m`, `action_repeat`, ...) are now flight "
                  "options beside the hyperparameters (docs/training.md).")

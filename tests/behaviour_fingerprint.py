@@ -2,7 +2,7 @@
 
 ``python tests/behaviour_fingerprint.py --write`` records it in ``tests/golden/behaviour.json``;
 ``tests/test_behaviour_golden.py`` recomputes it and compares. The golden file was written by
-the code *before* the restructuring of issue 10 (see git history), so the test proves that the
+the code *before* an earlier restructuring (see git history), so the test proves that the
 restructured code behaves bit for bit as the old one did:
 
 - ``frames``: SHA-256 of every wire frame of seeded in-process runs (built-in wargame and

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 from collections.abc import Callable, Iterator
 
@@ -10,7 +11,8 @@ import pytest
 from acs_bridge.client import Client
 from acs_bridge.session import free_loopback_endpoint
 from agents.viz.analytics import disable_rerun_analytics
-from launch.procs import Child, module, start, stop_all
+from launch.procs import Child, start, stop_all
+from launch.stack import RAW, Stack
 
 disable_rerun_analytics()  # every test and every process it starts: analytics off
 
@@ -43,8 +45,8 @@ def start_server() -> Iterator[Callable[..., subprocess.Popen]]:
 
     def start_one(endpoint: str, *args: str, sim: str = "test",
                   timeout_s: float = 30.0) -> subprocess.Popen:
-        proc = start(module("apps.server", "--listen", endpoint, "--sim", sim,
-                            "--log-level", "WARNING", *args))
+        spec = dataclasses.replace(RAW, log_level="WARNING", extra=args)
+        proc = start(Stack(sim, endpoint=endpoint).server_command(spec))
         procs.append(proc)
         with Client(sim=sim, connect=endpoint, agent="probe", timeout_s=timeout_s):
             pass  # connecting reads info, so the server is up

@@ -1,4 +1,4 @@
-"""Issue 13's ablation: its runs parse as commands, stay apart from Table 1, and render."""
+"""The ablation: its runs parse as commands, stay apart from Table 1, and render."""
 
 import json
 from pathlib import Path
@@ -53,7 +53,7 @@ def test_page_has_the_ablation_apart_from_table_1(tmp_path: Path) -> None:
         _variant(results, f"wargame3-maddpg-{best}-full-s{seed}", f"{best}-full", 3, seed, 0.9)
     assert len(load_records(results)) == 5
     text = render(results, docs, "# Results").read_text()
-    table_1 = text.split("## Issue 13")[0]
+    table_1 = text.split("## Learned policies that avoid the radars")[0]
     assert "base" not in table_1 and table_1.count("| ours, MADDPG, seed 0 |") == 1
     assert "wargame, 3 UAVs, goal success >= 80%" in text and "**reached**" in text
     assert "wargame, 4 UAVs" in text and "no full run recorded" in text

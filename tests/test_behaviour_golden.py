@@ -1,4 +1,4 @@
-"""Behaviour is bit-identical to the golden fingerprint recorded before issue 10's restructuring."""
+"""Behaviour is bit-identical to the golden fingerprint recorded before an earlier restructuring."""
 
 from __future__ import annotations
 

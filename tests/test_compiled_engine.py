@@ -1,4 +1,4 @@
-"""The compiled (numba) engine step equals the numpy reference bit for bit (issue 14 part 1).
+"""The compiled (numba) engine step equals the numpy reference bit for bit.
 
 Random scenarios of the three built-in kinds (wargame, wargame_po, spread: no radars), 1-64
 worlds of 3-16 UAVs, short episodes (auto-resets), ranges and weights drawn so that arrivals,

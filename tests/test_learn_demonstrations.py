@@ -1,4 +1,4 @@
-"""Issue 13's learner options: decision interval, planner demonstrations, behaviour cloning."""
+"""Options for avoiding radars: decision interval, planner demonstrations, behaviour cloning."""
 
 from __future__ import annotations
 

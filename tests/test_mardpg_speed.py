@@ -1,4 +1,4 @@
-"""fast-MARDPG's cheaper update (issue 13 part 3) learns what the update before it learned.
+"""fast-MARDPG's cheaper update learns what the update before it learned.
 
 :func:`bench.mardpg_update_bench.reference_update` is the update as it was (actor heads and
 critics on all B * W window steps, masked losses); :meth:`MARDPG.update` now leaves the steps

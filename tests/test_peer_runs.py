@@ -1,4 +1,4 @@
-"""The TorchRL peers' runs (issue 13, part 4): their commands, and their place on the page."""
+"""The TorchRL peers' runs: their commands, and their place on the page."""
 
 import json
 from pathlib import Path

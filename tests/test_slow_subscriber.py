@@ -3,7 +3,7 @@
 Observers follow the lossy ``monitor`` key and refill gaps from the server's history
 (docs/protocol.md, section 8.1). With an observer SIGSTOPped, lockstep keeps its pace; after
 SIGCONT the observer has every frame, or reports exactly the ones the history no longer held.
-The 20 s measurement of the issue, with the rates side by side, is ``python -m bench.stall_bench``;
+The 20 s measurement, with the rates side by side, is ``python -m bench.stall_bench``;
 these use 3 s and tell a stall from pace.
 """
 

@@ -6,6 +6,7 @@ the learning. Every wait has a deadline; none synchronises with a sleep.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 import signal
@@ -66,6 +67,10 @@ def test_mardpg_trains_and_eval_reads_the_checkpoint(scenario: Path, tmp_path: P
     assert data["episodes"] >= 4 and data["steps_per_episode"] == 50
     for key in ("arrivals_per_episode", "detections_per_episode", "success_rate"):
         assert key in data
+    flown = data["policy"]
+    assert flown["checkpoint"] == str(out / "policy.pt") and flown["learner"] == "mardpg"
+    assert flown["sha256"] == hashlib.sha256((out / "policy.pt").read_bytes()).hexdigest()
+    assert flown["flight"]["rules"] == [] and flown["flight"]["homing_m"] == 0.0
 
 
 def test_sigint_keeps_a_checkpoint_and_resume_continues(scenario: Path, tmp_path: Path) -> None:

@@ -3,7 +3,7 @@
 One PDU object per entity is made once, with everything that never changes (header,
 entity id, force, type, dead reckoning, marking); each tick only its timestamp, location,
 velocity and orientation are set before it is serialised. opendis 1.0 needs a few fields
-set by hand (measured, issue 16): the header's PDU type and family (its instances say 0,
+set by hand (measured): the header's PDU type and family (its instances say 0,
 and its own parser then returns None), ``pduStatus``, appearance and capabilities (their
 defaults do not serialise), and ``length`` (never computed).
 

@@ -1,4 +1,4 @@
-"""Peers: well-kept external libraries trained on our PettingZoo env, unchanged (issue 13).
+"""Peers: well-kept external libraries trained on our PettingZoo env, unchanged.
 
 - ``study.peers.torchrl_train``: the script, TorchRL's MAPPO or MADDPG for a wall clock;
 - ``study.peers.recipes``: the two learners as TorchRL's multi-agent tutorials build them;

@@ -16,7 +16,6 @@ rewards, terminations and truncations pass through untouched, and TorchRL reads 
 
 from __future__ import annotations
 
-import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -24,11 +23,8 @@ from typing import Any
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from acs_bridge.client import Client, GatewayTimeoutError
 from acs_bridge.pettingzoo_env import AcsParallelEnv, remote_env
-from acs_bridge.session import RouterUnreachableError, free_loopback_endpoint
-from launch.procs import module, start, stop_all
-from launch.watch import SERVER_IDLE_EXIT_S, wait_until_serving
+from launch.stack import ServerSpec, Stack
 
 SIM = "peer"
 """Simulation id of the peer's server."""
@@ -65,34 +61,18 @@ class WithoutInfos(BaseParallelWrapper):
             self.env.close()
 
 
-def _answers(endpoint: str) -> bool:
-    """Whether the peer's server answers ``info`` on ``endpoint`` (2 s a try)."""
-    try:
-        with Client(sim=SIM, connect=endpoint, agent="peer-probe", timeout_s=2.0,
-                    commands=False) as client:
-            return client.info is not None
-    except (GatewayTimeoutError, RouterUnreachableError):
-        return False
-
-
 @contextmanager
 def served_env(scenario: str, agents: int, seed: int) -> Iterator[WithoutInfos]:
     """Our env over Zenoh on a fresh one-world server of ``scenario`` with ``agents`` UAVs,
     started with ``seed``, infos off; closed and the server stopped on the way out."""
-    endpoint = free_loopback_endpoint()
-    procs: list[subprocess.Popen] = []
     env = None
-    try:
-        procs.append(start(module(
-            "apps.server", "--listen", endpoint, "--sim", SIM, "--scenario", scenario,
-            "--agents", str(agents), "--worlds", "1", "--seed", str(seed),
-            "--command-timeout", str(COMMAND_TIMEOUT_S), "--idle-timeout", str(SERVER_IDLE_EXIT_S),
-            "--log-level", "WARNING")))
-        wait_until_serving(procs[0], lambda: _answers(endpoint))
-        env = WithoutInfos(remote_env({"sim": SIM, "connect": endpoint, "agent": "peer"},
-                                      scenario, agents))
-        yield env
-    finally:
-        if env is not None:
-            env.close()
-        stop_all(procs)
+    with Stack(SIM) as stack:
+        try:
+            stack.start_server(ServerSpec(scenario, agents, 1, seed,
+                                          command_timeout_s=COMMAND_TIMEOUT_S))
+            env = WithoutInfos(remote_env({"sim": SIM, "connect": stack.endpoint,
+                                           "agent": "peer"}, scenario, agents))
+            yield env
+        finally:
+            if env is not None:
+                env.close()

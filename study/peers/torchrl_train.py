@@ -44,6 +44,7 @@ from typing import IO, Any
 import torch
 
 from launch.atomic import write_bytes_atomic, write_json_atomic
+from launch.cli import command_parser
 from launch.output import say
 
 PROG = "python -m study.peers.torchrl_train"
@@ -56,8 +57,7 @@ WINDOW = 100
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = command_parser(PROG, __doc__)
     p.add_argument("--algo", required=True, choices=("mappo", "maddpg"))
     p.add_argument("--minutes", type=float, default=30.0, help="wall-clock budget")
     p.add_argument("--frames", type=int, default=None,
