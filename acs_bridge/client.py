@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -45,8 +44,9 @@ from acs_bridge.errors import (
     IncompatibleRunError,
     NewRunError,
 )
-from acs_bridge.following import RunFollowing
-from acs_bridge.frame_check import FrameChecking
+from acs_bridge.feeds import Feed, FrameFeed, MonitorFeed
+from acs_bridge.following import REFILL_TIMEOUT_S, RunFollower
+from acs_bridge.frame_check import FrameChecker
 from acs_bridge.inbox import Inbox
 from acs_bridge.messages import (
     Command,
@@ -57,7 +57,7 @@ from acs_bridge.messages import (
 )
 from acs_bridge.observer import GapFiller, LostRange, Refill
 from acs_bridge.presence import Presence
-from acs_bridge.query import ask
+from acs_bridge.query import ask, ask_once
 from acs_bridge.refill import fetch_history
 from acs_bridge.rejects import Rejections
 from acs_bridge.session import open_client
@@ -71,8 +71,6 @@ log = logging.getLogger("acs.client")
 
 SLICE_S = 0.05
 """Longest single wait inside a longer one (so run changes and errors are seen quickly)."""
-TAIL_S = 1.0
-"""An observer with no frame for this long asks the history for newer ones."""
 DEFAULT_INBOX_FRAMES = 4096
 """Frames an observer's inbox holds before dropping the oldest."""
 DEFAULT_INBOX_BYTES = 256 * 2**20
@@ -83,7 +81,7 @@ RESTART_CODES = frozenset({"future_tick", "stale_tick"})
 """Refusal codes a restarted server gives a command of the old run's ticks."""
 
 
-class Client(FrameChecking, RunFollowing):
+class Client:
     """A lockstep client of one simulation; commands every UAV unless told otherwise.
 
     ``commands=False`` opens a listen-only client (trainer, evaluator): it follows frames and
@@ -92,6 +90,11 @@ class Client(FrameChecking, RunFollowing):
     (``join="start"``) or from the server's latest frame (``join="latest"``).
     ``zenoh_options`` adds a Zenoh config file and overrides to the session it opens
     (:mod:`acs_bridge.zenoh_config`).
+
+    It owns three parts, each with its own state: a :class:`~acs_bridge.following.RunFollower`
+    (which run, its ``info``), a :class:`~acs_bridge.frame_check.FrameChecker` (is a payload
+    a frame of that run) and a feed (:mod:`acs_bridge.feeds`: the next frame); the client
+    ties them together when a new run comes up (:meth:`_follow`).
     """
 
     def __init__(self, sim: str = "default", connect: str | list[str] | None = None,
@@ -113,48 +116,62 @@ class Client(FrameChecking, RunFollowing):
         self._own_session = session is None
         self._closed = False
         self.session = session or open_client(connect, timeout_s, zenoh_options)
-        self._inbox = Inbox(inbox_frames, inbox_bytes) if observer else Inbox()
+        inbox = Inbox(inbox_frames, inbox_bytes) if observer else Inbox()
         self._errors: WakeQueue[bytes] = WakeQueue()
-        self._subscribers = self._subscribe()
+        self._subscribers = self._subscribe(inbox)
         self.presence = Presence(self.session, sim)
         self._commands = (self.session.declare_publisher(
             keys.command(sim, agent), congestion_control=zenoh.CongestionControl.BLOCK)
             if commands else None)
         """Command publisher; ``None`` for a listen-only client (``commands=False``)."""
-        self.info: RemoteInfo = ask(self.session, keys.info(sim), info_from_message,
-                                    self.rejected, timeout_s)
-        self.runs: list[str] = [self.info.run]
-        """Every run followed, oldest first."""
-        self.server_alive = True
-        """False from the moment the current run's token goes until a run comes up."""
+        self._runs = RunFollower(self.session, sim, self.presence, self.rejected,
+                                 ask(self.session, keys.info(sim), info_from_message,
+                                     self.rejected, timeout_s))
+        self._check = FrameChecker(self.sim, self.rejected, lambda: self._runs.info)
         self.latest: Frame | None = None
-        self._last_seq = -1
-        self._pending: deque[Frame] = deque()
-        self._need_latest = False
-        self._suspects: set[str] = set()
-        self._next_check = 0.0
-        self._last_arrival = self._last_tail = time.monotonic()
         self._filler = (GapFiller(self.run, self._fetch_history, from_start=join == "start")
                         if observer else None)
-        if observer and join == "latest":
-            self._filler.place(self.fetch_latest())  # type: ignore[union-attr]
+        self._feed: Feed = (FrameFeed(inbox, self._check, self._latest_once)
+                            if self._filler is None else MonitorFeed(inbox, self._check,
+                                                                     self._filler))
+        if self._filler is not None and join == "latest":
+            self._filler.place(self.fetch_latest())
 
-    def _subscribe(self) -> list[zenoh.Subscriber]:
-        """Frames (``monitor`` for an observer, ``frame`` otherwise) and, when commanding
-        or listening losslessly, errors."""
+    def _subscribe(self, inbox: Inbox) -> list[zenoh.Subscriber]:
+        """Frames into ``inbox`` (``monitor`` for an observer, ``frame`` otherwise) and, when
+        commanding or listening losslessly, errors."""
         if self.observer:  # nothing BLOCK: a stalled observer must not hold the server
-            return [self.session.declare_subscriber(keys.monitor(self.sim),
-                                                    self._inbox.on_sample)]
-        return [self.session.declare_subscriber(keys.frame(self.sim), self._inbox.on_sample),
+            return [self.session.declare_subscriber(keys.monitor(self.sim), inbox.on_sample)]
+        return [self.session.declare_subscriber(keys.frame(self.sim), inbox.on_sample),
                 self.session.declare_subscriber(
                     keys.error(self.sim), lambda s: self._errors.put(s.payload.to_bytes()))]
 
     # -- what the client knows -------------------------------------------------------------
 
     @property
+    def info(self) -> RemoteInfo:
+        """The ``info`` of the run being followed."""
+        return self._runs.info
+
+    @property
+    def run(self) -> str:
+        """The id of the run being followed (``info.run``)."""
+        return self._runs.run
+
+    @property
+    def runs(self) -> list[str]:
+        """Every run followed, oldest first."""
+        return self._runs.runs
+
+    @property
+    def server_alive(self) -> bool:
+        """False from the moment the current run's token goes until a run comes up."""
+        return self._runs.server_alive
+
+    @property
     def frames_received(self) -> int:
         """Frame payloads received (before any check)."""
-        return self._inbox.received
+        return self._feed.inbox.received
 
     @property
     def lost(self) -> list[LostRange]:
@@ -171,12 +188,38 @@ class Client(FrameChecking, RunFollowing):
         """Observer: frames of the first run the server no longer held when it joined."""
         return self._filler.before_join if self._filler is not None else 0
 
-    # -- reading what arrives (checks: FrameChecking) -----------------------------------
+    # -- following runs --------------------------------------------------------------------
+
+    def _watch_runs(self) -> None:
+        """Read liveliness changes; follow a new run that ``info`` confirms."""
+        info = self._runs.watch()
+        if info is not None:
+            self._follow(info)
+
+    def _check_run(self) -> None:
+        """Ask ``info`` now whether a new run serves this simulation; follow it if so."""
+        info = self._runs.check()
+        if info is not None:
+            self._follow(info)
+
+    def _follow(self, info: RemoteInfo) -> None:
+        """Follow run ``info.run``: the feed finishes the old run, then starts the new one."""
+        stash = self._feed.end_run()
+        self._runs.follow(info)
+        self._feed.start_run(stash)
 
     def _fetch_history(self, start: int, stop: int | None) -> Refill | None:
         """The history ``start``..``stop`` of the current run (None: no answer for it)."""
         return fetch_history(self.session, self.sim, self.run, start, stop, self.rejected,
-                             self._read)
+                             self._check.read)
+
+    def _latest_once(self) -> Frame | None:
+        """The server's latest frame from one ``latest`` query (None: no answer)."""
+        try:
+            return ask_once(self.session, keys.latest(self.sim), self._check.reply,
+                            self.rejected, REFILL_TIMEOUT_S)
+        except GatewayError:
+            return None
 
     # -- queries ---------------------------------------------------------------------------
 
@@ -188,7 +231,7 @@ class Client(FrameChecking, RunFollowing):
     def _query_frame(self, key: str, payload: bytes | None = None,
                      changes_state: bool = False) -> Frame:
         """A frame from a query, following a new run if the reply comes from one."""
-        frame = ask(self.session, key, self._reply_frame, self.rejected, self.timeout_s,
+        frame = ask(self.session, key, self._check.reply, self.rejected, self.timeout_s,
                     payload, changes_state)
         if frame.run != self.run:
             self._check_run()
@@ -200,15 +243,13 @@ class Client(FrameChecking, RunFollowing):
     def fetch_latest(self) -> Frame:
         """Ask the server for its latest frame (for joining a running simulation)."""
         self.latest = self._query_frame(keys.latest(self.sim))
-        self._last_seq = max(self._last_seq, self.latest.seq or 0)
+        self._feed.seen(self.latest)
         return self.latest
 
     def reset(self, seed: int | None = None) -> Frame:
         """Reset every world with ``seed`` and return frame 0."""
         self.latest = self._query_frame(keys.reset(self.sim), reset_request(seed), True)
-        self._last_seq = self.latest.seq or 0
-        self._pending.clear()
-        self._inbox.clear()  # every queued frame belongs to the previous episode
+        self._feed.reset(self.latest)  # every queued frame belongs to the previous episode
         return self.latest
 
     # -- stepping --------------------------------------------------------------------------
@@ -250,7 +291,7 @@ class Client(FrameChecking, RunFollowing):
             frame = self._poll(min(SLICE_S, max(0.0, deadline - time.monotonic())))
             if self.run != run:
                 if frame is not None:
-                    self._pending.appendleft(frame)
+                    self._feed.put_back(frame)
                 raise NewRunError(run, self.run, tick)
             if frame is not None and frame.tick >= tick:
                 self.latest = frame
@@ -281,45 +322,7 @@ class Client(FrameChecking, RunFollowing):
     def _poll(self, wait_s: float) -> Frame | None:
         """The next frame to hand over, waiting up to ``wait_s`` for one to arrive."""
         self._watch_runs()
-        if self._filler is not None:
-            return self._poll_observer(wait_s)
-        if self._pending:
-            return self._pending.popleft()
-        payload = self._inbox.get(wait_s)
-        while payload is not None:
-            frame = self._read(payload)
-            if frame is not None and (frame.seq or 0) > self._last_seq:
-                self._last_seq = frame.seq or 0
-                return frame
-            payload = self._inbox.get()
-        return None
-
-    def _poll_observer(self, wait_s: float) -> Frame | None:
-        filler = self._filler
-        frame = filler.take()  # type: ignore[union-attr]
-        if frame is not None:
-            return frame
-        payload = self._inbox.get(wait_s)
-        while payload is not None:
-            frame = self._read(payload)
-            if frame is not None:
-                self._last_arrival = time.monotonic()
-                out = self._place(frame)
-                if out is not None:
-                    return out
-            payload = self._inbox.get()
-        now = time.monotonic()
-        if now - self._last_arrival >= TAIL_S and now - self._last_tail >= TAIL_S:
-            self._last_tail = now
-            filler.tail()  # type: ignore[union-attr]
-            return filler.take()  # type: ignore[union-attr]
-        return None
-
-    def _place(self, frame: Frame) -> Frame | None:
-        """Observer: give a live frame to the filler; the next frame in order, if any."""
-        self._filler.settle()  # type: ignore[union-attr]
-        self._filler.place(frame)  # type: ignore[union-attr]
-        return self._filler.take()  # type: ignore[union-attr]
+        return self._feed.poll(wait_s)
 
     # -- errors ----------------------------------------------------------------------------
 
