@@ -27,22 +27,29 @@ from acs_bridge.client import Client
 from acs_bridge.geodesy import LocalFrame
 from acs_bridge.local import LocalBackend
 from acs_bridge.messages import Frame
-from agents.dis import enums
-from agents.dis.entities import entity_table
-from agents.dis.kinematics import body_axes, euler_angles, local_axes, world_state
-from agents.dis.pdu import (
-    ENTITY_STATE_BYTES,
-    EntityStateBuilder,
-    dis_timestamp,
-    timestamp_seconds,
-)
-from agents.dis.udp import DisSendError, UdpSender
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine
 
 createPdu = pytest.importorskip(  # noqa: N816 - opendis's name
     "opendis.PduFactory", reason="opendis is not installed (pip install --no-deps "
     "opendis==1.0, docs/dis.md)").createPdu
+
+# DIS code only after the skip: without opendis the module is skipped before any is imported
+from agents.dis import enums  # noqa: E402
+from agents.dis.entities import entity_table  # noqa: E402
+from agents.dis.kinematics import (  # noqa: E402
+    body_axes,
+    euler_angles,
+    local_axes,
+    world_state,
+)
+from agents.dis.pdu import (  # noqa: E402
+    ENTITY_STATE_BYTES,
+    EntityStateBuilder,
+    dis_timestamp,
+    timestamp_seconds,
+)
+from agents.dis.udp import DisSendError, UdpSender  # noqa: E402
 
 SCENARIO = """
 name = "dissmall"
