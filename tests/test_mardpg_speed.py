@@ -1,16 +1,27 @@
-"""fast-MARDPG's cheaper update (issue 13 part 3) learns what the update before it learned.
+"""fast-MARDPG's cheaper update learns what the update before it learned.
 
 :func:`bench.mardpg_update_bench.reference_update` is the update as it was (actor heads and
 critics on all B * W window steps, masked losses); :meth:`MARDPG.update` now leaves the steps
 without a loss out. Same batches, same seed: same losses and parameters to float tolerance.
+
+That the reference is the old update is checked against numbers the old code gave: on any
+CPU, the losses of the golden training run to :data:`~portable_compare.LOSS_REL`
+(``tests/golden/mardpg_old_update.json``, taken by running the code before the change); bit
+for bit only on the CPU model the old digests were taken on, since torch's float32 kernels
+round differently on others. The tolerant check pins the reference to the old code but
+cannot tell it from the new update (their losses differ by under 1e-6 relative).
 """
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
-from behaviour_fingerprint import cpu_model, training_fingerprint
+from behaviour_fingerprint import cpu_model, one_torch_thread, train, training_fingerprint
+from portable_compare import losses_errors
 
 from agents.learn.hparams import Hyperparameters
 from agents.learn.mardpg import MARDPG, loss_steps
@@ -27,6 +38,9 @@ OLD_DIGESTS = {
 them (learner state and losses after 12 updates of the golden run)."""
 OLD_DIGESTS_CPU = "Intel(R) Xeon(R) Processor"
 """The CPU they were taken on (bit-for-bit results depend on it)."""
+OLD_LOSSES = Path(__file__).parent / "golden" / "mardpg_old_update.json"
+"""The losses of the golden run's 12 fast-MARDPG updates as the code before the change gave
+them (on an AMD EPYC, where that code and the reference also agree bit for bit)."""
 
 
 def _hparams(**kw: object) -> Hyperparameters:
@@ -113,14 +127,22 @@ def test_loss_steps_picks_the_masked_positions() -> None:
     assert window.tolist() == [0, 0, 1, 1] and weights is not None and not weights.any()
 
 
+def test_the_reference_gives_the_old_updates_losses_on_any_cpu(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(MARDPG, "update", reference_update)
+    with one_torch_thread():
+        losses = train("mardpg").losses
+    old = json.loads(OLD_LOSSES.read_text())["losses"]
+    assert losses_errors("reference update", losses, old) == []
+
+
 def test_the_reference_is_the_old_update_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> None:
     if cpu_model() != OLD_DIGESTS_CPU:
-        pytest.skip(f"the old digests were taken on another CPU ({cpu_model()!r} here)")
+        pytest.skip(f"the old update's digests (learner state and losses) not compared: they "
+                    f"were taken on {OLD_DIGESTS_CPU!r}, this is {cpu_model()!r}, and torch's "
+                    "float32 kernels round differently per CPU; the losses are compared to a "
+                    "tolerance instead")
     monkeypatch.setattr(MARDPG, "update", reference_update)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with one_torch_thread():
         now = training_fingerprint()
-    finally:
-        torch.set_num_threads(threads)
     assert {k: now[k] for k in OLD_DIGESTS} == OLD_DIGESTS
