@@ -166,8 +166,7 @@ class MonitorFeed(Feed):
             if frame.run != self._check.run:
                 stash.append(frame)
                 continue
-            self._filler.settle()
-            self._filler.place(frame)
+            self._give(frame)
         self._filler.settle()
         return stash
 
@@ -176,10 +175,14 @@ class MonitorFeed(Feed):
         self._filler.new_run(self._check.run)
         self._last_arrival = self._last_tail = time.monotonic()
         for frame in stash:
-            self._place(frame)
+            self._give(frame)
+
+    def _give(self, frame: Frame) -> None:
+        """Give a live frame of the current run to the filler (after any refill due)."""
+        self._filler.settle()
+        self._filler.place(frame)
 
     def _place(self, frame: Frame) -> Frame | None:
         """Give a live frame to the filler; the next frame in order, if any."""
-        self._filler.settle()
-        self._filler.place(frame)
+        self._give(frame)
         return self._filler.take()
