@@ -65,6 +65,7 @@ from support import arrays
 from acs_bridge.engine import EngineInfo
 from acs_bridge.local import LocalBackend
 from acs_bridge.messages import Frame, frame_from_bytes
+from agents.evaluation.metrics import EpisodeTracker, summarise
 from agents.learn.checkpoint import save_checkpoint
 from agents.learn.experience import ExperienceBuilder
 from agents.learn.hparams import Hyperparameters
@@ -72,7 +73,6 @@ from agents.learn.learner import Learner
 from agents.learn.registry import make_learner
 from agents.pilots.learned import LearnedPolicy
 from agents.pilots.scripted import GreedyPolicy
-from agents.evaluation.metrics import EpisodeTracker, summarise
 from bench.environment import cpu_model
 from sim_server.config import load_scenario
 from sim_server.engine import AcsEngine

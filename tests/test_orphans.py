@@ -81,14 +81,14 @@ def _compose_project(tmp: Path) -> Path:
 
 
 LAUNCHERS = {
-    "acs-train": Launch(_train, ["sim_server", "apps.trainer", "apps.agent"],
+    "acs-train": Launch(_train, ["apps.server", "apps.trainer", "apps.agent"],
                         _trainer_finished_cleanly),
     "acs-eval": Launch(lambda tmp: module("apps.eval", str(SHIPPED), "--episodes", "1000",
                                           "--out", str(tmp / "eval.json")),
-                       ["sim_server", "apps.evaluator", "apps.agent"]),
+                       ["apps.server", "apps.evaluator", "apps.agent"]),
     "acs-demo": Launch(lambda tmp: module("apps.demo", "--episodes", "1000", "--out",
                                           str(tmp / "out")),
-                       ["sim_server", "apps.evaluator", "apps.viz",
+                       ["apps.server", "apps.evaluator", "apps.viz",
                         "apps.agent"], _recording_published),
     "acs-up": Launch(lambda tmp: [str(BIN / "acs-up"), "--port",
                                   f"7447={free_loopback_endpoint().rsplit(':', 1)[1]}"],
