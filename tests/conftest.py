@@ -61,3 +61,15 @@ def procs() -> Iterator[list[Child]]:
     yield started
     for proc in started:
         proc.kill()
+
+
+@pytest.fixture
+def one_torch_thread() -> Iterator[None]:
+    """Run the test on one torch thread (tiny networks: more threads only contend for the
+    shared cores), restoring the count afterwards."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

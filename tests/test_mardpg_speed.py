@@ -1,8 +1,10 @@
-"""fast-MARDPG's cheaper update (issue 13 part 3) learns what the update before it learned.
+"""fast-MARDPG's cheaper update learns what the masked update over every window step learns.
 
-:func:`bench.mardpg_update_bench.reference_update` is the update as it was (actor heads and
-critics on all B * W window steps, masked losses); :meth:`MARDPG.update` now leaves the steps
-without a loss out. Same batches, same seed: same losses and parameters to float tolerance.
+:meth:`MARDPG.update` runs the actors' heads and the critics only on the window steps that
+carry a loss (:func:`~agents.learn.mardpg.loss_steps`). :func:`all_steps_update` is the same
+update with every one of the B * W steps kept, the others weighted by zero (masked losses),
+as the update was first written. Same batches, same seed: same losses and parameters to
+float tolerance.
 """
 
 from __future__ import annotations
@@ -10,23 +12,29 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from behaviour_fingerprint import cpu_model, training_fingerprint
 
+from agents.learn import mardpg
 from agents.learn.hparams import Hyperparameters
 from agents.learn.mardpg import MARDPG, loss_steps
 from agents.learn.replay import SequenceBatch, SequenceReplay, Steps
-from bench.mardpg_update_bench import reference_update
 
 N, D, H = 3, 6, 8
 TOL = dict(rtol=1e-5, atol=1e-6)
-OLD_DIGESTS = {
-    "mardpg": "083576ada18ef5510e1cb59ca2c06aa8823b395aba89c8bc1cb8efb5f1cc18fa",
-    "mardpg_losses": "c68209085dd11c60cf00a63da54c937356400c852bbb7718c3ae1a8884be94ac",
-}
-"""fast-MARDPG's entries of tests/golden/behaviour.json as the code before the change gave
-them (learner state and losses after 12 updates of the golden run)."""
-OLD_DIGESTS_CPU = "Intel(R) Xeon(R) Processor"
-"""The CPU they were taken on (bit-for-bit results depend on it)."""
+
+
+def _every_step(loss_mask: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
+    """All B * W positions of ``loss_mask``, weighted by it."""
+    b, w = np.shape(loss_mask)
+    window, step = np.divmod(np.arange(b * w), w)
+    return (torch.from_numpy(window), torch.from_numpy(step),
+            np.asarray(loss_mask, np.float32).reshape(-1))
+
+
+def all_steps_update(learner: MARDPG, batch: SequenceBatch) -> dict[str, float]:
+    """:meth:`MARDPG.update` with heads and critics on every window step, masked losses."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(mardpg, "loss_steps", _every_step)
+        return learner.update(batch)
 
 
 def _hparams(**kw: object) -> Hyperparameters:
@@ -77,13 +85,13 @@ def _assert_same(old: MARDPG, new: MARDPG) -> None:
 
 
 @pytest.mark.parametrize("burn_in", [0, 2])
-def test_update_matches_the_reference_over_several_updates(burn_in: int) -> None:
+def test_update_matches_the_all_steps_update_over_several_updates(burn_in: int) -> None:
     hp = _hparams(burn_in=burn_in)
     old, new = MARDPG(N, D, hp), MARDPG(N, D, hp)
     batches = _batches(hp, 6)
     assert any(b.loss_mask.min() == 0 for b in batches)   # steps without a loss do occur
     for batch in batches:
-        expected = reference_update(old, batch)
+        expected = all_steps_update(old, batch)
         got = new.update(batch)
         assert got.keys() == expected.keys()
         assert got == pytest.approx(expected, rel=1e-5, abs=1e-6)
@@ -91,7 +99,7 @@ def test_update_matches_the_reference_over_several_updates(burn_in: int) -> None
     _assert_same(old, new)
 
 
-def test_update_matches_the_reference_with_a_weighted_or_empty_mask() -> None:
+def test_update_matches_the_all_steps_update_with_a_weighted_or_empty_mask() -> None:
     hp = _hparams()
     batch = _batches(hp, 1)[0]
     weighted = SequenceBatch(**{**batch.__dict__,
@@ -99,7 +107,7 @@ def test_update_matches_the_reference_with_a_weighted_or_empty_mask() -> None:
     empty = SequenceBatch(**{**batch.__dict__, "loss_mask": np.zeros_like(batch.loss_mask)})
     for b in (weighted, empty):
         old, new = MARDPG(N, D, hp), MARDPG(N, D, hp)
-        assert new.update(b) == pytest.approx(reference_update(old, b), rel=1e-5, abs=1e-6)
+        assert new.update(b) == pytest.approx(all_steps_update(old, b), rel=1e-5, abs=1e-6)
         _assert_same(old, new)
 
 
@@ -112,15 +120,3 @@ def test_loss_steps_picks_the_masked_positions() -> None:
     window, step, weights = loss_steps(np.zeros((2, 2), np.float32))
     assert window.tolist() == [0, 0, 1, 1] and weights is not None and not weights.any()
 
-
-def test_the_reference_is_the_old_update_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> None:
-    if cpu_model() != OLD_DIGESTS_CPU:
-        pytest.skip(f"the old digests were taken on another CPU ({cpu_model()!r} here)")
-    monkeypatch.setattr(MARDPG, "update", reference_update)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        now = training_fingerprint()
-    finally:
-        torch.set_num_threads(threads)
-    assert {k: now[k] for k in OLD_DIGESTS} == OLD_DIGESTS

@@ -64,7 +64,8 @@ class ActorCriticLearner:
             torch.manual_seed(hparams.seed)
             self.actors = nn.ModuleList(self._make_actor() for _ in range(n_agents))
             self.critics = nn.ModuleList(
-                Critic(n_agents, obs_size, ACTION_SIZE, hparams.hidden) for _ in range(n_agents))
+                Critic(n_agents, self.critic_obs_size, ACTION_SIZE, hparams.hidden)
+                for _ in range(n_agents))
         self.actors.to(self.device)
         self.critics.to(self.device)
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
@@ -78,6 +79,12 @@ class ActorCriticLearner:
 
     def _make_actor(self) -> nn.Module:
         raise NotImplementedError
+
+    @property
+    def critic_obs_size(self) -> int:
+        """What the critics see of each agent besides its action: its observation ``D``
+        (a subclass whose critics also see an actor's memory adds its size)."""
+        return self.obs_size
 
     @property
     def state_shape(self) -> tuple[int, ...]:
@@ -117,6 +124,9 @@ class ActorCriticLearner:
                        policy_pre: Callable[[int], torch.Tensor],
                        demo: torch.Tensor | None = None) -> dict[str, float]:
         """Algorithm 1, lines 14-30, on M flattened samples; ``policy_pre(i)`` -> (M, A).
+
+        ``obs`` and ``next_obs`` (M, N, :attr:`critic_obs_size`) are what the critics see of
+        x and x' (the observations, for a recurrent learner with the actors' memory).
 
         ``demo`` (M,) flags demonstration samples; with ``bc_weight`` > 0 each actor's loss
         gets the behaviour-cloning term on them (:func:`~agents.learn.updates.cloning_loss`).

@@ -5,11 +5,17 @@
 of every world and agent, ``(K, N, 2, H)`` (h then c): ``act`` steps it once per tick, and
 it learns from windows of a :class:`~agents.learn.replay.SequenceReplay` that stores the
 states around each step (see :mod:`agents.learn.replay` for how stored states and windows
-are used). The critic is MADDPG's: Algorithm 1's ``Q(x, h, a)`` gets ``h`` only through the
-actions ``mu_k(o_k, h_k)``. Registered as ``mardpg`` in :mod:`agents.learn.registry`.
+are used). The critics are MADDPG's networks on Algorithm 1's ``Q(x, h, a)``: besides every
+agent's observation and action they see every actor's LSTM output ``h_k`` at that step, the
+actor's memory of its episode. Without it a critic cannot value what only memory tells (a cue
+seen ticks ago, :mod:`agents.learn.probe`), and its gradient teaches the actor to ignore its
+memory. Registered as ``mardpg`` in :mod:`agents.learn.registry`.
 """
 
 from __future__ import annotations
+
+import logging
+from typing import Any
 
 import numpy as np
 import torch
@@ -23,6 +29,8 @@ from agents.learn.networks import RecurrentActor, pack_state, unpack_state
 from agents.learn.replay import SequenceBatch, SequenceReplay
 from agents.learn.updates import add_noise
 
+log = logging.getLogger("acs.learn")
+
 
 class MARDPG(ActorCriticLearner):
     """fast-MARDPG: LSTM actors, MADDPG's critics, updates on windows with stored states."""
@@ -33,6 +41,11 @@ class MARDPG(ActorCriticLearner):
     def state_shape(self) -> tuple[int, ...]:
         """Per agent: the LSTM's h and c, ``(2, lstm_hidden)``."""
         return (2, self.hparams.lstm_hidden)
+
+    @property
+    def critic_obs_size(self) -> int:
+        """Per agent, the critics see the observation and the actor's LSTM output: D + H."""
+        return self.obs_size + self.hparams.lstm_hidden
 
     def _make_actor(self) -> nn.Module:
         hp = self.hparams
@@ -68,6 +81,22 @@ class MARDPG(ActorCriticLearner):
         """The LSTM states after the actors see ``obs`` (:meth:`act` without noise)."""
         return self.act(obs, state)[1]
 
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s output (``ValueError`` if it does not fit).
+
+        A state saved before the critics saw the actors' memory (their first layer sized
+        for observations and actions alone) still gives its actors, target actors, actor
+        optimisers and update count; its critics cannot take the memory, so the critics,
+        target critics and their optimisers stay as initialised, with a warning (acting and
+        evaluation are unchanged; training resumed from it relearns the critics).
+        """
+        if _critics_without_memory(state, self.n_agents, self.obs_size):
+            log.warning("fast-MARDPG state from before the critics saw the actors' memory: "
+                        "actors restored, critics start afresh")
+            state = {**state, **{key: [m.state_dict() for m in getattr(self, key)]
+                                 for key in ("critics", "target_critics", "critic_opts")}}
+        super().load_state_dict(state)
+
     def make_replay(self, n_worlds: int) -> SequenceReplay:
         """Sequence rings of ``n_worlds`` worlds, ``buffer_size`` steps in all."""
         hp = self.hparams
@@ -82,6 +111,8 @@ class MARDPG(ActorCriticLearner):
         actors' heads and every critic only see the steps that carry a loss (about
         ``batch_size`` of the B * W; see :func:`loss_steps`): the burn-in and padding steps
         a masked mean over all B * W would weigh by zero are left out rather than computed.
+        The critics see every agent's observation and LSTM output there (:meth:`_with_memory`);
+        the target critics the target actors' outputs over the next observations.
         """
         obs, next_obs = self._tensor(batch.obs), self._tensor(batch.next_obs)   # (B, W, N, D)
         h0, h0_next = self._tensor(batch.hidden), self._tensor(batch.next_hidden)
@@ -89,22 +120,40 @@ class MARDPG(ActorCriticLearner):
         window, step = window.to(self.device), step.to(self.device)
         mask = None if weights is None else self._tensor(weights)
         with torch.no_grad():
-            next_pre = [a.head(a.features(next_obs[:, :, i], unpack_state(h0_next[:, i]))[0]
-                               [window, step])
-                        for i, a in enumerate(self.target_actors)]
-            next_actions = canonical(torch.tanh(torch.stack(next_pre, dim=1)))   # (M, N, A)
+            next_memory = [a.features(next_obs[:, :, i], unpack_state(h0_next[:, i]))[0]
+                           [window, step] for i, a in enumerate(self.target_actors)]
+            next_actions = canonical(torch.tanh(torch.stack(
+                [a.head(m) for a, m in zip(self.target_actors, next_memory, strict=True)],
+                dim=1)))   # (M, N, A)
+        memory = [a.features(obs[:, :, i], unpack_state(h0[:, i]))[0][window, step]
+                  for i, a in enumerate(self.actors)]   # with gradient, for the actor steps
 
         def policy_pre(i: int) -> torch.Tensor:
-            actor = self.actors[i]
-            features, _ = actor.features(obs[:, :, i], unpack_state(h0[:, i]))
-            return actor.head(features[window, step])
+            return self.actors[i].head(memory[i])
 
         def rows(array: np.ndarray) -> torch.Tensor:
             return self._tensor(array)[window, step]
 
         return self._update_agents(
-            obs[window, step], rows(batch.actions), rows(batch.rewards), next_obs[window, step],
+            self._with_memory(obs[window, step], memory), rows(batch.actions),
+            rows(batch.rewards), self._with_memory(next_obs[window, step], next_memory),
             rows(batch.terminated), next_actions, mask, policy_pre)
+
+    @staticmethod
+    def _with_memory(obs: torch.Tensor, memory: list[torch.Tensor]) -> torch.Tensor:
+        """(M, N, D) observations and N (M, H) LSTM outputs -> the critics' (M, N, D + H)
+        view of them; the outputs enter without gradient (the actor learns through its
+        action, Algorithm 1 line 24)."""
+        return torch.cat([obs, torch.stack(memory, dim=1).detach()], dim=-1)
+
+
+def _critics_without_memory(state: dict[str, Any], n_agents: int, obs_size: int) -> bool:
+    """Whether ``state``'s critics take observations and actions only (no memory input)."""
+    try:
+        first = state["critics"][0]["net.0.weight"]
+    except (KeyError, IndexError, TypeError):
+        return False
+    return tuple(first.shape[1:]) == (n_agents * (obs_size + ACTION_SIZE),)
 
 
 def loss_steps(loss_mask: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, np.ndarray | None]:
