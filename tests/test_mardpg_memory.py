@@ -21,7 +21,7 @@ import torch
 from agents.learn.action_map import canonical
 from agents.learn.experience import ExperienceBuilder
 from agents.learn.hparams import Hyperparameters
-from agents.learn.mardpg import MARDPG
+from agents.learn.mardpg import MARDPG, loss_steps
 from agents.learn.networks import Critic, RecurrentActor, unpack_state
 from agents.learn.probe import PROBE_HPARAMS, CueRecall
 from agents.learn.replay import SequenceBatch, SequenceReplay
@@ -132,3 +132,17 @@ def test_a_state_saved_before_the_critics_saw_memory_restores_its_actors(
     old["actors"] = old["actors"][:1]
     with pytest.raises(ValueError, match="actors"):
         fresh.load_state_dict(old)
+
+
+def test_the_target_critics_memory_is_the_critics_one_step_on() -> None:
+    learner, replay = _played(burn_in=0)           # targets still equal the actors
+    batch = replay.sample(200, np.random.default_rng(5))
+    window, step, _ = loss_steps(batch.loss_mask)
+    memory, next_memory = learner.memories(batch, window, step)
+    row = {(int(b), int(j)): m for m, (b, j) in enumerate(zip(window, step, strict=True))}
+    pairs = [(row[b, j - 1], m) for (b, j), m in row.items() if j > 0 and (b, j - 1) in row]
+    assert len(pairs) > 200
+    before, after = (torch.tensor([p[k] for p in pairs]) for k in (0, 1))
+    for i in range(N):                 # h' of a step is h of the next: the same history
+        torch.testing.assert_close(next_memory[i][before], memory[i][after].detach(),
+                                   rtol=1e-5, atol=1e-6)

@@ -114,19 +114,14 @@ class MARDPG(ActorCriticLearner):
         The critics see every agent's observation and LSTM output there (:meth:`_with_memory`);
         the target critics the target actors' outputs over the next observations.
         """
-        obs, next_obs = self._tensor(batch.obs), self._tensor(batch.next_obs)   # (B, W, N, D)
-        h0, h0_next = self._tensor(batch.hidden), self._tensor(batch.next_hidden)
         window, step, weights = loss_steps(batch.loss_mask)
         window, step = window.to(self.device), step.to(self.device)
         mask = None if weights is None else self._tensor(weights)
+        memory, next_memory = self.memories(batch, window, step)
         with torch.no_grad():
-            next_memory = [a.features(next_obs[:, :, i], unpack_state(h0_next[:, i]))[0]
-                           [window, step] for i, a in enumerate(self.target_actors)]
             next_actions = canonical(torch.tanh(torch.stack(
                 [a.head(m) for a, m in zip(self.target_actors, next_memory, strict=True)],
                 dim=1)))   # (M, N, A)
-        memory = [a.features(obs[:, :, i], unpack_state(h0[:, i]))[0][window, step]
-                  for i, a in enumerate(self.actors)]   # with gradient, for the actor steps
 
         def policy_pre(i: int) -> torch.Tensor:
             return self.actors[i].head(memory[i])
@@ -135,9 +130,24 @@ class MARDPG(ActorCriticLearner):
             return self._tensor(array)[window, step]
 
         return self._update_agents(
-            self._with_memory(obs[window, step], memory), rows(batch.actions),
-            rows(batch.rewards), self._with_memory(next_obs[window, step], next_memory),
+            self._with_memory(rows(batch.obs), memory), rows(batch.actions),
+            rows(batch.rewards), self._with_memory(rows(batch.next_obs), next_memory),
             rows(batch.terminated), next_actions, mask, policy_pre)
+
+    def memories(self, batch: SequenceBatch, window: torch.Tensor,
+                 step: torch.Tensor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """Per agent, the (M, H) LSTM outputs at the M (``window``, ``step``) positions: the
+        actors' over the windows' observations x from the stored states h (with gradient),
+        and the target actors' over the next observations x' from the stored h' (without)."""
+        def unrolled(actors: nn.ModuleList, obs: np.ndarray,
+                     state: np.ndarray) -> list[torch.Tensor]:
+            x, h = self._tensor(obs), self._tensor(state)
+            return [a.features(x[:, :, i], unpack_state(h[:, i]))[0][window, step]
+                    for i, a in enumerate(actors)]
+
+        with torch.no_grad():
+            targets = unrolled(self.target_actors, batch.next_obs, batch.next_hidden)
+        return unrolled(self.actors, batch.obs, batch.hidden), targets
 
     @staticmethod
     def _with_memory(obs: torch.Tensor, memory: list[torch.Tensor]) -> torch.Tensor:
