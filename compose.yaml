@@ -95,7 +95,7 @@ services:
   trainer:
     <<: *acs-service
     profiles: [train]
-    command: ["acs-trainer", "--sim", "train", "--algo", "${ACS_TRAIN_ALGO:-mardpg}",
+    command: ["acs-trainer", "--sim", "train", "--algo", "${ACS_TRAIN_ALGO:-maddpg}",
               "--out", "runs/train", "--minutes", "${ACS_TRAIN_MINUTES:-30}", "--pace",
               "--scenario-source", "wargame"]
     environment:

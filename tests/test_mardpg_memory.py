@@ -25,7 +25,7 @@ from agents.learn.mardpg import MARDPG, loss_steps
 from agents.learn.networks import Critic, RecurrentActor, unpack_state
 from agents.learn.probe import PROBE_HPARAMS, CueRecall
 from agents.learn.replay import SequenceBatch, SequenceReplay
-from agents.policies.learned import LearnedPolicy
+from agents.pilots.learned import LearnedPolicy
 
 N = 2
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

@@ -49,7 +49,7 @@ class Rig:
 
     def server(self, piped: bool = False) -> subprocess.Popen:
         """The server, once its ``info`` answers."""
-        proc = self.start("sim_server", "--listen", self.endpoint, "--sim", SIM, "--scenario",
+        proc = self.start("apps.server", "--listen", self.endpoint, "--sim", SIM, "--scenario",
                           str(self.scenario), "--worlds", "2", "--command-timeout", "30",
                           piped=piped)
         with Client(sim=SIM, connect=self.endpoint, agent="probe", timeout_s=30):
