@@ -20,6 +20,7 @@ from agents.evaluation.train_stats import TrainStats
 from agents.learn.checkpoint import CheckpointError, check_compatible, meta_from_info
 from agents.learn.experience import ExperienceBuilder
 from agents.learn.learner import Learner
+from agents.pilots.teacher import RuleTeacher
 from apps.weights_link import WeightsPublisher
 from launch.cli import default_sim
 
@@ -54,9 +55,12 @@ def make_feeds(clients: list[Client], learner: Learner, episodes: int = 0,
                              f"acs/{clients[0].sim}: {exc}") from None
     replay = learner.make_replay(sum(i.n_worlds for i in infos))
     feeds, offset = [], 0
+    hp = learner.hparams
     for client, info in zip(clients, infos, strict=True):
+        teacher = (RuleTeacher(info, hp.teacher_shield_m, hp.teacher_homing_m)
+                   if hp.teaches else None)
         feeds.append(SimFeed(client, ExperienceBuilder(learner, info, replay, offset,
-                                                       action_repeat),
+                                                       action_repeat, teacher),
                              TrainStats(info.n_worlds, info.n_targets,
                                         episodes=episodes if not feeds else 0),
                              WeightsPublisher(client.session, client.sim)))

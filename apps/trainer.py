@@ -156,6 +156,8 @@ class Trainer:
         self.learning = False
         """Whether warmup is over (updates are owed)."""
         self.losses: dict[str, float] = {}
+        self._taught = (0, 0)
+        """Teacher corrections and labels counted at the last progress line."""
 
     def pace_ticks(self) -> int:
         """Ticks the agent may act per weights version: the ratio the hyperparameters set,
@@ -241,7 +243,15 @@ class Trainer:
                                   "runs": len(f.client.runs),
                                   "lost_frames": f.client.lost_frames}
                    for f, snap in zip(self.feeds, snaps, strict=True)}
-        emit(event, **{**snaps[0], **self.counters()}, sims=per_sim,
+        taught = {}
+        counts = (sum(f.builder.corrected for f in self.feeds),
+                  sum(f.builder.labelled for f in self.feeds))
+        corrected, labelled = (now - before for now, before in zip(counts, self._taught,
+                                                                   strict=True))
+        self._taught = counts
+        if labelled:   # share of the UAV-steps since the last line the teacher corrected
+            taught["teacher_corrected"] = round(corrected / labelled, 4)
+        emit(event, **{**snaps[0], **self.counters()}, **taught, sims=per_sim,
              updates=self.learner.updates, dropped_updates=self.dropped,
              noise_std=round(self.hp.exploration_std(self.acting_steps), 4),
              buffer=len(self.replay), elapsed_s=round(time.monotonic() - self.start, 1),

@@ -122,7 +122,9 @@ class ActorCriticLearner:
                        next_obs: torch.Tensor, terminated: torch.Tensor,
                        next_actions: torch.Tensor, mask: torch.Tensor | None,
                        policy_pre: Callable[[int], torch.Tensor],
-                       demo: torch.Tensor | None = None) -> dict[str, float]:
+                       demo: torch.Tensor | None = None,
+                       teacher: tuple[torch.Tensor, torch.Tensor] | None = None
+                       ) -> dict[str, float]:
         """Algorithm 1, lines 14-30, on M flattened samples; ``policy_pre(i)`` -> (M, A).
 
         ``obs`` and ``next_obs`` (M, N, :attr:`critic_obs_size`) are what the critics see of
@@ -130,6 +132,8 @@ class ActorCriticLearner:
 
         ``demo`` (M,) flags demonstration samples; with ``bc_weight`` > 0 each actor's loss
         gets the behaviour-cloning term on them (:func:`~agents.learn.updates.cloning_loss`).
+        ``teacher`` is (the teacher's (M, N, A) actions, their (M, N) mask); with a teacher
+        (``Hyperparameters.teaches``) each actor's loss gets the same term toward them.
         Returns ``critic_loss``/``actor_loss`` (mean over agents) and per agent
         (``critic_loss_0``, ...).
         """
@@ -137,6 +141,8 @@ class ActorCriticLearner:
         actions = canonical(actions)
         cloning = (CloningTerm(demo, hp.bc_weight, hp.bc_q_filter)
                    if hp.bc_weight > 0 and demo is not None else None)
+        if hp.teaches and teacher is not None:
+            cloning = CloningTerm(teacher[1], hp.teacher_weight, targets=canonical(teacher[0]))
         for i in range(self.n_agents):
             with torch.no_grad():
                 next_q = self.target_critics[i](next_obs, next_actions)

@@ -20,13 +20,18 @@ actors observe the stream (``Learner.observe``, zeroed where ``reset``), with th
 weights; the stored states are therefore as stale as the weights that made them, which the
 burn-in of :mod:`agents.learn.replay` refreshes.
 
-Two options of the learner's hyperparameters change what is stored: with ``demo_worlds`` D
-the transitions of this simulation's worlds ``0 .. D-1`` (flown by the radar-aware planner,
-:mod:`agents.pilots.demonstrations`) are flagged ``demo``; with ``action_repeat`` M > 1 the
-per-tick steps are folded into one transition per decision (:mod:`agents.learn.macro`).
+Three options change what is stored: with the hyperparameter ``demo_worlds`` D the
+transitions of this simulation's worlds ``0 .. D-1`` (flown by the radar-aware planner,
+:mod:`agents.pilots.demonstrations`) are flagged ``demo``; with a ``teacher`` (a
+:class:`Teacher`, e.g. :class:`agents.pilots.teacher.RuleTeacher`) every transition also
+carries the action the teacher would have flown from the same frame instead of the one that
+was flown, and where it would have changed it; with the flight option ``action_repeat`` M > 1
+the per-tick steps are folded into one transition per decision (:mod:`agents.learn.macro`).
 """
 
 from __future__ import annotations
+
+from typing import Protocol
 
 import numpy as np
 
@@ -36,6 +41,16 @@ from agents.learn.action_map import from_command
 from agents.learn.learner import Learner, Replay
 from agents.learn.macro import MacroSteps
 from agents.learn.replay import Steps
+
+
+class Teacher(Protocol):
+    """What a teacher is asked for each frame (see :mod:`agents.pilots.teacher`)."""
+
+    def label(self, frame: Frame, speed: np.ndarray, direction: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(K, N) speeds, (K, N, 3) directions flown instead from ``frame``, and the (K, N)
+        bool mask of the commands it changed."""
+        ...
 
 
 def _follows(prev: Frame, frame: Frame) -> bool:
@@ -54,7 +69,8 @@ class ExperienceBuilder:
     """
 
     def __init__(self, learner: Learner, info: EngineInfo, replay: Replay | None = None,
-                 world_offset: int = 0, action_repeat: int = 1) -> None:
+                 world_offset: int = 0, action_repeat: int = 1,
+                 teacher: Teacher | None = None) -> None:
         self.learner, self.info = learner, info
         self.replay = replay if replay is not None else learner.make_replay(info.n_worlds)
         self.world_offset = world_offset
@@ -71,6 +87,15 @@ class ExperienceBuilder:
         """Worlds ``0 .. demo_worlds - 1`` are flown by the demonstrator."""
         self.macro = MacroSteps(info.n_worlds, action_repeat) if action_repeat > 1 else None
         """Folds ticks into decisions when ``action_repeat`` > 1."""
+        if teacher is not None and self.macro is not None:
+            raise ValueError("a teacher labels single ticks: it cannot be combined with "
+                             "action_repeat > 1")
+        self.teacher = teacher
+        """Labels every transition with what it would have flown (None: no teacher)."""
+        self.corrected = 0
+        """UAV-steps stored whose command the teacher would have changed."""
+        self.labelled = 0
+        """UAV-steps stored with a teacher's label."""
 
     def add(self, frame: Frame) -> int:
         """Account for one frame; return the number of transitions it gave."""
@@ -100,13 +125,17 @@ class ExperienceBuilder:
             return 0
         actions = from_command(frame.applied_velocity[live], frame.applied_direction[live],
                                self.info.v_min, self.info.v_max)
+        teacher = mask = None
+        if self.teacher is not None:
+            teacher, mask = self._labels(prev, frame, live)
         steps = Steps(
             worlds=live, obs=prev.state.obs[live],
             state=self._state_in[live], actions=actions, rewards=s.reward[live],
             next_obs=s.obs[live], next_state=self._state_out[live],
             terminated=s.terminated[live].astype(np.float32),
             truncated=s.truncated[live].astype(np.float32),
-            demo=(live < self.demo_worlds).astype(np.float32) if self.demo_worlds else None)
+            demo=(live < self.demo_worlds).astype(np.float32) if self.demo_worlds else None,
+            teacher=teacher, teacher_mask=mask)
         if self.macro is not None:
             steps = self.macro.add(steps, prev.state.episode_step[live],
                                    s.episode_step[live])
@@ -115,6 +144,20 @@ class ExperienceBuilder:
         steps.worlds = steps.worlds + self.world_offset
         self.replay.add_steps(steps)
         return len(steps.worlds)
+
+    def _labels(self, prev: Frame, frame: Frame, live: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """The teacher's canonical actions (M, N, A) from ``prev`` given the flown command,
+        and the (M, N) mask of its corrections, for the ``live`` worlds."""
+        assert self.teacher is not None
+        speed, direction, changed = self.teacher.label(prev, frame.applied_velocity,
+                                                        frame.applied_direction)
+        actions = from_command(np.asarray(speed)[live], np.asarray(direction)[live],
+                               self.info.v_min, self.info.v_max)
+        mask = np.asarray(changed, bool)[live]
+        self.corrected += int(mask.sum())
+        self.labelled += mask.size
+        return actions, mask.astype(np.float32)
 
     def _advance_state(self, frame: Frame, follows: bool) -> None:
         """States before and after the actors see ``frame.state.obs``."""

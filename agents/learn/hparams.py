@@ -19,6 +19,7 @@ for byte what they were; ``from_dict`` fills in a missing one with its default.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -96,6 +97,18 @@ class Hyperparameters:
     bc_q_filter: bool = False
     """Keep the behaviour-cloning term only on demonstration samples where the critic values
     the demonstrated action above the actor's (the Q-filter of Nair et al. 2018)."""
+    teacher_shield_m: float = 0.0
+    """Teacher distillation (``agents.pilots.teacher``): with this margin > 0, the trainer asks
+    the radar shield (version 2) what it would have flown instead of every command the actors
+    flew, and where it would have turned the heading, the actor's loss pulls its action toward
+    the shield's (a DAgger-style label on the states the actors visit). The agent still flies
+    the actors alone: the shield teaches, it never flies. 0: off."""
+    teacher_homing_m: float = 0.0
+    """Teacher distillation of terminal homing: within this distance of its nearest unfound
+    target, the label is straight at it (inside the teaching shield, when on). 0: off."""
+    teacher_weight: float = 1.0
+    """Weight of the teacher's term in each actor's loss: ``teacher_weight * mean over the
+    corrected samples of |mu_i(o_i) - a_teacher|^2`` (``agents.learn.updates.cloning_loss``)."""
 
     def __post_init__(self) -> None:
         check_algo(self.algo)
@@ -118,9 +131,23 @@ class Hyperparameters:
         if self.demo_worlds < 0 or self.bc_weight < 0:
             raise ValueError(f"demo_worlds and bc_weight must be >= 0, got "
                              f"{self.demo_worlds} and {self.bc_weight}")
+        for name in ("teacher_shield_m", "teacher_homing_m", "teacher_weight"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+        if self.teaches and (self.demo_worlds or self.bc_weight):
+            raise ValueError("teacher distillation and planner demonstrations are exclusive: "
+                             "set teacher_* or demo_worlds/bc_weight, not both")
         if (self.bc_weight > 0 or self.bc_q_filter) and self.demo_worlds == 0:
             raise ValueError("bc_weight and bc_q_filter learn from demonstrations: "
                              "set demo_worlds >= 1 too")
+
+    @property
+    def teaches(self) -> bool:
+        """Whether a teacher labels the actors' transitions (``teacher_shield_m`` or
+        ``teacher_homing_m`` set, with a positive ``teacher_weight``)."""
+        return (self.teacher_shield_m > 0 or self.teacher_homing_m > 0) and \
+            self.teacher_weight > 0
 
     def exploration_std(self, step: int) -> float:
         """Gaussian exploration std at acting step ``step`` (linear decay, then constant)."""
@@ -155,7 +182,8 @@ class Hyperparameters:
         return cls(**clean)
 
 
-OPTIONAL_FIELDS = ("demo_worlds", "bc_weight", "bc_q_filter")
+OPTIONAL_FIELDS = ("demo_worlds", "bc_weight", "bc_q_filter", "teacher_shield_m",
+                   "teacher_homing_m", "teacher_weight")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Hyperparameters)}
 

@@ -70,7 +70,9 @@ class MADDPG(ActorCriticLearner):
             obs, self._tensor(batch.actions), self._tensor(batch.rewards), next_obs,
             self._tensor(batch.terminated), next_actions, None,
             lambda i: self.actors[i].preactivation(obs[:, i]),
-            None if batch.demo is None else self._tensor(batch.demo))
+            None if batch.demo is None else self._tensor(batch.demo),
+            None if batch.teacher is None else (self._tensor(batch.teacher),
+                                                self._tensor(batch.teacher_mask)))
 
 
 def make_learner(hparams: Hyperparameters, n_agents: int, obs_size: int,

@@ -80,6 +80,11 @@ class Steps:
     demo: np.ndarray | None = None
     """(M,) float32 1.0 where the step was flown by a demonstrator (``demo_worlds``);
     None: no demonstrations."""
+    teacher: np.ndarray | None = None
+    """(M, N, A) canonical actions a teacher would have flown instead (``teacher_*``
+    hyperparameters); None: no teacher."""
+    teacher_mask: np.ndarray | None = None
+    """(M, N) float32 1.0 where the teacher would have flown something else than was flown."""
 
 
 @dataclass
@@ -100,6 +105,10 @@ class TransitionBatch:
     """(B,) float32 1.0 where the episode hit its step limit at x' (bootstrap still)."""
     demo: np.ndarray | None = None
     """(B,) float32 1.0 where the transition is a demonstration (``demo_worlds``)."""
+    teacher: np.ndarray | None = None
+    """(B, N, A) the teacher's actions (zeros where it had none)."""
+    teacher_mask: np.ndarray | None = None
+    """(B, N) float32 1.0 where the teacher would have flown something else."""
 
 
 @dataclass
@@ -155,6 +164,8 @@ class ReplayBuffer:
         self.terminated = np.zeros(capacity, np.float32)
         self.truncated = np.zeros(capacity, np.float32)
         self.demo = np.zeros(capacity, np.float32)
+        self.teacher = np.zeros_like(self.actions)
+        self.teacher_mask = np.zeros_like(self.rewards)
         self._pos = 0
         self._size = 0
 
@@ -164,12 +175,16 @@ class ReplayBuffer:
 
     def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
             next_obs: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
-            demo: np.ndarray | None = None) -> None:
-        """Store M transitions: (M, N, D), (M, N, A), (M, N), (M, N, D), (M,), (M,), and
-        ``demo`` (M,) flags (None: not demonstrations)."""
+            demo: np.ndarray | None = None, teacher: np.ndarray | None = None,
+            teacher_mask: np.ndarray | None = None) -> None:
+        """Store M transitions: (M, N, D), (M, N, A), (M, N), (M, N, D), (M,), (M,), ``demo``
+        (M,) flags (None: not demonstrations), and the teacher's (M, N, A) actions and (M, N)
+        mask (None: no teacher)."""
         obs = np.asarray(obs, np.float32)
         m, n, d = obs.shape[0], self.n_agents, self.obs_size
         demo = np.zeros(m, np.float32) if demo is None else np.asarray(demo, np.float32)
+        if teacher is None:
+            teacher, teacher_mask = np.zeros((m, n, self.action_size)), np.zeros((m, n))
         columns = {
             "obs": _check("obs", obs, (m, n, d)),
             "actions": _check("actions", np.asarray(actions, np.float32),
@@ -179,6 +194,10 @@ class ReplayBuffer:
             "terminated": _check("terminated", np.asarray(terminated, np.float32), (m,)),
             "truncated": _check("truncated", np.asarray(truncated, np.float32), (m,)),
             "demo": _check("demo", demo, (m,)),
+            "teacher": _check("teacher", np.asarray(teacher, np.float32),
+                              (m, n, self.action_size)),
+            "teacher_mask": _check("teacher_mask", np.asarray(teacher_mask, np.float32),
+                                   (m, n)),
         }
         if m > self.capacity:  # only the newest `capacity` survive anyway
             columns = {k: v[-self.capacity:] for k, v in columns.items()}
@@ -192,7 +211,7 @@ class ReplayBuffer:
     def add_steps(self, steps: Steps) -> None:
         """Store :class:`Steps` as transitions (worlds and actor states are not kept)."""
         self.add(steps.obs, steps.actions, steps.rewards, steps.next_obs, steps.terminated,
-                 steps.truncated, steps.demo)
+                 steps.truncated, steps.demo, steps.teacher, steps.teacher_mask)
 
     def break_episode(self, world: int) -> None:
         """Nothing to do: transitions stand alone, whatever world they came from."""
@@ -205,7 +224,8 @@ class ReplayBuffer:
         return TransitionBatch(obs=self.obs[idx], actions=self.actions[idx],
                                rewards=self.rewards[idx], next_obs=self.next_obs[idx],
                                terminated=self.terminated[idx], truncated=self.truncated[idx],
-                               demo=self.demo[idx])
+                               demo=self.demo[idx], teacher=self.teacher[idx],
+                               teacher_mask=self.teacher_mask[idx])
 
 
 class SequenceReplay:

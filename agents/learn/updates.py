@@ -75,27 +75,34 @@ class CloningTerm:
     """The behaviour-cloning term of an actor's loss, on the demonstrations of a batch."""
 
     demo: torch.Tensor
-    """(B,) 1.0 on demonstration samples (their batch action is the demonstrated one)."""
+    """(B,) 1.0 on demonstration samples (their batch action is the demonstrated one), or
+    (B, N): per agent (a teacher's corrections)."""
     weight: float
-    """Weight of the term (``Hyperparameters.bc_weight``)."""
+    """Weight of the term (``Hyperparameters.bc_weight``, ``teacher_weight``)."""
     q_filter: bool = False
     """Only where the critic values the demonstrated action above the actor's."""
+    targets: torch.Tensor | None = None
+    """(B, N, A) the demonstrated actions; None: the batch's actions are."""
 
 
 def cloning_loss(critic: Critic, obs: torch.Tensor, actions: torch.Tensor, agent: int,
                  policy_action: torch.Tensor, term: CloningTerm) -> torch.Tensor:
     """``weight * sum_demo |mu_i(o_i) - a_i|^2 / #demo``: the squared distance between the
-    actor's canonical action ``policy_action`` (B, A) and the demonstrated ``actions[:,
-    agent]``, summed over the kept demonstration samples and divided by their count; with
-    ``q_filter`` a sample is kept only where ``Q(x, a) > Q(x, a with mu_i(o_i))``."""
-    keep = term.demo
+    actor's canonical action ``policy_action`` (B, A) and the demonstrated one (``term.targets``
+    where given, else the batch's ``actions``) of agent ``agent``, summed over the kept
+    demonstration samples (``term.demo``, per sample or per sample and agent) and divided by
+    their count; with ``q_filter`` a sample is kept only where ``Q(x, a) > Q(x, a with
+    mu_i(o_i))``."""
+    shown = term.demo if term.demo.dim() == 1 else term.demo[:, agent]
+    demonstrated = actions if term.targets is None else term.targets
+    keep = shown
     if term.q_filter:
         with torch.no_grad():
             joint = actions.clone()
             joint[:, agent] = policy_action.detach()
-            keep = keep * (critic(obs, actions) > critic(obs, joint)).float()
-    error = ((policy_action - actions[:, agent]) ** 2).sum(dim=-1)
-    return term.weight * (keep * error).sum() / term.demo.sum().clamp_min(1.0)
+            keep = keep * (critic(obs, demonstrated) > critic(obs, joint)).float()
+    error = ((policy_action - demonstrated[:, agent]) ** 2).sum(dim=-1)
+    return term.weight * (keep * error).sum() / shown.sum().clamp_min(1.0)
 
 
 def actor_update(critic: Critic, optimizer: torch.optim.Optimizer, obs: torch.Tensor,
