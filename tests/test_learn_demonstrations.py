@@ -34,7 +34,7 @@ def test_new_options_default_off_and_are_left_out_of_the_dict_until_set() -> Non
         "demo_worlds": 2, "bc_weight": 2.0, "bc_q_filter": True}
     assert Hyperparameters.from_dict(hp.to_dict()) == hp
     flight = FlightOptions.from_dict({"action_repeat": 4, "shield_margin_m": 250,
-                                      "shield_lookahead_m": 450, "homing_m": 1000})
+                                      "shield_lookahead_m": 450, "homing_m": 1000}, saved=True)
     assert flight.to_dict() == {"action_repeat": 4, "shield_margin_m": 250.0,
                                 "shield_version": 1, "shield_lookahead_m": 450.0,
                                 "homing_m": 1000.0}

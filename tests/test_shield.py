@@ -11,6 +11,7 @@ import torch
 
 from acs_bridge.local import LocalBackend
 from agents.learn.flight import FlightOptions
+from agents.learn.overrides import resolve
 from agents.pilots.learned import LearnedPolicy
 from agents.pilots.options import shield_for
 from agents.pilots.shield import Goals, RadarShield, shield_headings, turned_toward
@@ -130,7 +131,9 @@ def test_version_2_lets_a_path_reach_a_target_before_a_radar() -> None:
 def test_the_version_is_checked_written_with_the_shield_and_old_checkpoints_keep_1() -> None:
     assert "shield_version" not in FlightOptions().to_dict()
     assert FlightOptions(shield_margin_m=250.0).to_dict()["shield_version"] == 2
-    assert FlightOptions.from_dict({"shield_margin_m": 250.0}).shield_version == 1
+    assert FlightOptions.from_dict({"shield_margin_m": 250.0}, saved=True).shield_version == 1
+    assert FlightOptions.from_dict({"shield_margin_m": 250.0}).shield_version == 2
+    assert resolve("maddpg", {"shield_margin_m": 100.0}).flight.shield_version == 2
     assert FlightOptions.from_dict(
         FlightOptions(shield_margin_m=250.0).to_dict()).shield_version == 2
     with pytest.raises(ValueError, match="shield_version"):

@@ -253,4 +253,4 @@ def read_settings(payload: dict[str, Any]) -> tuple[Hyperparameters, FlightOptio
     hyperparameters (before they had an entry of their own) are read from there."""
     rest, legacy = split_flight(payload["hparams"])
     flight = {**legacy, **payload.get("flight", {})}
-    return Hyperparameters.from_dict(rest), FlightOptions.from_dict(flight)
+    return Hyperparameters.from_dict(rest), FlightOptions.from_dict(flight, saved=True)

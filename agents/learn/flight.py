@@ -119,15 +119,17 @@ class FlightOptions:
         return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> FlightOptions:
+    def from_dict(cls, values: Mapping[str, Any], saved: bool = False) -> FlightOptions:
         """Build from a mapping; missing keys take defaults, unknown keys raise ``ValueError``;
-        an int is accepted where a float is expected, a bool never as a number."""
+        an int is accepted where a float is expected, a bool never as a number. With
+        ``saved`` (what a checkpoint or weights message recorded), a shield without a version
+        is the first one: such files were written before shield versions existed."""
         unknown = sorted(set(values) - set(_DEFAULTS))
         if unknown:
             raise ValueError(f"unknown flight option(s) {unknown}; known: {sorted(_DEFAULTS)}")
         clean = {name: _coerce(name, value) for name, value in values.items()}
-        if clean.get("shield_margin_m", 0) > 0 and "shield_version" not in clean:
-            clean["shield_version"] = 1    # saved before shield versions: the first shield
+        if saved and clean.get("shield_margin_m", 0) > 0 and "shield_version" not in clean:
+            clean["shield_version"] = 1
         return cls(**clean)
 
 

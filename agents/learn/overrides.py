@@ -53,7 +53,8 @@ def resolve(algo: str, overrides: Mapping[str, Any],
     base_rest, base_legacy = split_flight(base or {})
     rest, flight = split_flight(overrides)
     hparams = Hyperparameters.from_dict({**base_rest, **rest, "algo": algo})
-    options = FlightOptions.from_dict({**base_legacy, **(base_flight or {}), **flight})
+    saved = FlightOptions.from_dict({**base_legacy, **(base_flight or {})}, saved=True)
+    options = FlightOptions.from_dict({**saved.to_dict(), **flight})
     if algo == "mardpg" and options.action_repeat != 1:
         raise ValueError("mardpg does not support action_repeat > 1 (its LSTM steps every "
                          "tick); use maddpg")
