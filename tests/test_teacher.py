@@ -37,7 +37,7 @@ def test_the_shield_corrects_a_heading_into_a_radar_and_leaves_one_away_from_it(
         speed = np.full((4, 3), 30.0)
         into = toward(frame, "radar")
         teacher = RuleTeacher(b.info.engine, shield_m=250.0)
-        _, direction, changed = teacher.label(frame, speed, into)
+        _, _, changed = teacher.label(frame, speed, into)
         near = np.linalg.norm(np.asarray(frame.state.radar["enu"][:, :1, :2]) -
                               np.asarray(frame.state.uav["enu"][..., :2]), axis=-1)
         close = near < np.asarray(frame.state.radar["range_m"])[:, :1] + 250.0 + 900.0
