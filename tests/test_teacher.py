@@ -115,3 +115,25 @@ def test_teacher_options_are_checked_and_left_out_until_set() -> None:
                 {"teacher_shield_m": 250.0, "demo_worlds": 2, "bc_weight": 1.0}):
         with pytest.raises(ValueError):
             Hyperparameters.from_dict(bad)
+
+
+def test_fast_mardpg_keeps_the_labels_in_its_windows_and_learns_from_them() -> None:
+    hp = Hyperparameters(algo="mardpg", hidden=8, lstm_hidden=8, buffer_size=256, seq_len=2,
+                         burn_in=1, batch_size=8, teacher_shield_m=250.0)
+    with backend(2) as b:
+        info = b.info.engine
+        learner = make_learner(hp, info.n_agents, info.obs_size)
+        builder = ExperienceBuilder(learner, info, teacher=RuleTeacher(info, 250.0))
+        frame = b.reset(seed=3)
+        builder.add(frame)
+        for _ in range(6):
+            frame = b.step(np.full((2, 3), 30.0), toward(frame, "radar"))
+            builder.add(frame)
+    replay = builder.replay
+    assert replay.teacher_mask.sum() == builder.corrected > 0
+    batch = replay.sample(16, np.random.default_rng(0))
+    assert batch.teacher.shape == (*batch.actions.shape,)
+    assert batch.teacher_mask.shape == batch.rewards.shape
+    assert np.all(batch.teacher_mask[~batch.valid] == 0)
+    losses = learner.update(batch)
+    assert np.isfinite(losses["actor_loss"])

@@ -132,7 +132,9 @@ class MARDPG(ActorCriticLearner):
         return self._update_agents(
             self._with_memory(rows(batch.obs), memory), rows(batch.actions),
             rows(batch.rewards), self._with_memory(rows(batch.next_obs), next_memory),
-            rows(batch.terminated), next_actions, mask, policy_pre)
+            rows(batch.terminated), next_actions, mask, policy_pre,
+            teacher=None if batch.teacher is None else (rows(batch.teacher),
+                                                        rows(batch.teacher_mask)))
 
     def memories(self, batch: SequenceBatch, window: torch.Tensor,
                  step: torch.Tensor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:

@@ -139,6 +139,10 @@ class SequenceBatch:
     """(B,) int64 burn-in steps at the front of each window."""
     episode: np.ndarray
     """(B, W) int64 buffer-wide episode id of each position, -1 on padding."""
+    teacher: np.ndarray | None = None
+    """(B, W, N, A) the teacher's actions (zeros where it had none)."""
+    teacher_mask: np.ndarray | None = None
+    """(B, W, N) float32 1.0 where the teacher would have flown something else."""
 
 
 def _check(name: str, array: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
@@ -257,6 +261,8 @@ class SequenceReplay:
         self.terminated = np.zeros((k, c), np.float32)
         self.truncated = np.zeros((k, c), np.float32)
         self.episode = np.full((k, c), -1, np.int64)
+        self.teacher = np.zeros_like(self.actions)
+        self.teacher_mask = np.zeros_like(self.rewards)
         self._pos = np.zeros(k, np.int64)
         self._count = np.zeros(k, np.int64)
         self._current = np.arange(k, dtype=np.int64)   # episode id each world writes to
@@ -279,11 +285,13 @@ class SequenceReplay:
     def add(self, obs: np.ndarray, hidden: np.ndarray, actions: np.ndarray,
             rewards: np.ndarray, next_obs: np.ndarray, next_hidden: np.ndarray,
             terminated: np.ndarray, truncated: np.ndarray,
-            worlds: np.ndarray | None = None) -> None:
+            worlds: np.ndarray | None = None, teacher: np.ndarray | None = None,
+            teacher_mask: np.ndarray | None = None) -> None:
         """Store one step of M worlds (default all K, in order; else ``worlds`` (M,) ids).
 
         Shapes: obs/next_obs (M, N, D), hidden/next_hidden (M, N, 2, H), actions (M, N, A),
-        rewards (M, N), terminated/truncated (M,). A world may appear once per call.
+        rewards (M, N), terminated/truncated (M,), and a teacher's actions (M, N, A) and
+        mask (M, N) (None: no teacher). A world may appear once per call.
         """
         ids = np.arange(self.n_worlds) if worlds is None else np.asarray(worlds, np.int64)
         m, n, h = len(ids), self.n_agents, self.hidden_size
@@ -303,6 +311,13 @@ class SequenceReplay:
                                   (m, n, 2, h)),
             "terminated": term, "truncated": trunc, "episode": self._current[ids],
         }
+        if teacher is not None:
+            columns["teacher"] = _check("teacher", np.asarray(teacher, np.float32),
+                                        (m, n, self.action_size))
+            columns["teacher_mask"] = _check("teacher_mask",
+                                             np.asarray(teacher_mask, np.float32), (m, n))
+        else:   # a slot reused by a step without a label must not keep an old one
+            columns["teacher_mask"] = np.zeros((m, n), np.float32)
         slots = self._pos[ids]
         for name, values in columns.items():
             getattr(self, name)[ids, slots] = values
@@ -314,7 +329,8 @@ class SequenceReplay:
     def add_steps(self, steps: Steps) -> None:
         """Store :class:`Steps` (``state``/``next_state``: the LSTM states h and h')."""
         self.add(steps.obs, steps.state, steps.actions, steps.rewards, steps.next_obs,
-                 steps.next_state, steps.terminated, steps.truncated, worlds=steps.worlds)
+                 steps.next_state, steps.terminated, steps.truncated, worlds=steps.worlds,
+                 teacher=steps.teacher, teacher_mask=steps.teacher_mask)
 
     def _starts(self, batch_size: int,
                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -361,4 +377,5 @@ class SequenceReplay:
             hidden=self.hidden[world, slots[:, 0]],
             next_hidden=self.next_hidden[world, slots[:, 0]],
             valid=valid, loss_mask=loss_mask.astype(np.float32), burn_in=burn,
-            episode=np.where(valid, episode, -1))
+            episode=np.where(valid, episode, -1), teacher=take(self.teacher),
+            teacher_mask=take(self.teacher_mask))
