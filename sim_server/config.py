@@ -135,7 +135,7 @@ class FamilyConfig:
     """The scenario family and its options (the ``[family]`` table)."""
 
     name: str = DEFAULT_FAMILY
-    """Family name, a key of ``sim_server.families.FAMILIES``."""
+    """Family name: a key of ``sim_server.families.FAMILIES``, or a family module's dotted name."""
     options: Any = None
     """The family's ``Options`` (its other ``[family]`` keys); None: the family's defaults."""
 

@@ -4,7 +4,8 @@ One step, for every world not being reset: fly (flight model), sense (arrivals, 
 collisions), reward, and decide termination (every target found) or truncation (step limit).
 A world whose episode ended on the previous step is reset instead (next-step auto-reset).
 The scenario's family (``sim_server.families``) builds the observation and combines the
-sensed terms into the reward; everything else is the same for every family.
+sensed terms into the reward, by its compiled functions (:mod:`sim_server.kernels.family`),
+the same ones the compiled step runs; everything else is the same for every family.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ from acs_bridge.geodesy import LocalFrame
 from sim_server.config import Scenario
 from sim_server.dynamics import FlightModel, KinematicFlight
 from sim_server.families import load_family
-from sim_server.families.contract import RewardTerms, Snapshot
 from sim_server.kernels import resolve_kernel
+from sim_server.kernels.family import FamilyKernels
 from sim_server.movement import KinematicMovement, Movement
 from sim_server.rewards import nearest_unfound, outside_area, radar_proximity
 from sim_server.route_field import RouteField
@@ -41,8 +42,7 @@ class AcsEngine(Engine):
     ``movement`` flies the UAVs (default: :class:`KinematicMovement` of ``flight``, by default
     the scenario's :class:`KinematicFlight`); it is told of every world reset. ``kernel``
     computes the step: ``"numpy"`` (this module, the reference) or ``"numba"`` (compiled,
-    the same bits: :mod:`sim_server.kernels`); None: numba where it is installed and covers
-    the scenario.
+    the same bits: :mod:`sim_server.kernels`); None: numba where it is installed.
     """
 
     def __init__(self, scenario: Scenario, n_worlds: int = 1,
@@ -63,7 +63,8 @@ class AcsEngine(Engine):
         n, r, t = u.count, scenario.radar.count, scenario.n_targets
         self.names = uav_names(n)
         self.family = load_family(scenario.family.name)
-        self.observer = self.family.make_observer(scenario)
+        self.family_kernels = FamilyKernels(scenario)
+        """The family's compiled observation, reward and step."""
         self._range_d2 = np.array(  # squared range of each entity column (UAVs, radars, targets)
             [squared_range(u.collision_range_m)] * n
             + [squared_range(scenario.radar.detection_range_m)] * r
@@ -204,20 +205,19 @@ class AcsEngine(Engine):
         w.contacts = contacts
         d2_goal = self._goal_d2(d2_target)
         nearest = nearest_unfound(d2_goal, w.found)
-        progress = 0.0
+        progress = None
         if s.reward.progress_weight:   # measured to the targets unfound when the step began
             before = (nearest_unfound(d2_goal, found_before) if arrivals_by_uav.any()
                       else nearest)
             progress = self._nearest - before
         self._nearest = nearest
         outside = (outside_area(w.pos, s.area.size_m / 2) if s.reward.boundary_penalty
-                   else 0.0)
+                   else None)
         near = (radar_proximity(geometry.d2[:, :, n:n + r], s.radar.detection_range_m,
                                 s.reward.proximity_margin_m)
-                if s.reward.proximity_penalty else 0.0)
-        reward = self.family.reward(s, RewardTerms(nearest, fold(np.logical_or, contacts, 2),
-                                                   detected, arrivals_by_uav, progress, outside,
-                                                   near))
+                if s.reward.proximity_penalty else None)
+        reward = self.family_kernels.reward(nearest, fold(np.logical_or, contacts, 2),
+                                            detected, arrivals_by_uav, progress, outside, near)
         return np.where(live[:, None], reward, np.float32(0.0)) if any_reset else reward
 
     def _goal_d2(self, d2_target: np.ndarray) -> np.ndarray:
@@ -253,7 +253,8 @@ class AcsEngine(Engine):
                 geometry: Geometry, geodesy: UavGeodesy) -> StepResult:
         """Package the current state of all worlds (``vel``, ``geometry``, ``geodesy`` of it)."""
         w = self.worlds
-        obs = self.observer.observe(Snapshot(w.pos, vel, geometry, w.found))
+        obs = self.family_kernels.observe(w.pos, vel, w.radar_xy, w.target_xy, w.found,
+                                          geometry.d2)
         return StepResult(
             obs=obs, reward=reward, terminated=terminated, truncated=truncated,
             episode=w.episode.copy(), episode_step=w.episode_step.copy(), reset=reset,

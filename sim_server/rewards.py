@@ -1,17 +1,36 @@
-"""Reward terms the engine measures on every step, for a family's reward to combine.
+"""Reward terms the engine measures on every step, and the ``[reward]`` numbers by name.
 
 The formula lives with the scenario family (``sim_server.families``; the wargame's is in
 :mod:`sim_server.families.wargame`): the engine senses, and these helpers compute, the
-distance to the nearest unfound target and whether a UAV is outside the mission area;
-contacts, detections and arrivals come from the engine's sensing. Each term depends only on
-the state, never on the order UAVs are read.
+distance to the nearest unfound target, whether a UAV is outside the mission area and how
+close it is to the radars; contacts, detections and arrivals come from the engine's sensing.
+Each term depends only on the state, never on the order UAVs are read. The compiled kernels
+compute the same terms (:mod:`sim_server.kernels.terms`); a family's reward reads the
+scenario's weights as a :data:`RewardWeights`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import typing
+
 import numpy as np
 
+from sim_server.config import RewardConfig
 from sim_server.sensors import fold
+
+RewardWeights = typing.NamedTuple(  # type: ignore[misc]
+    "RewardWeights", [(f.name, float) for f in dataclasses.fields(RewardConfig)
+                      if typing.get_type_hints(RewardConfig)[f.name] is float])
+RewardWeights.__doc__ = """Every number of ``[reward]`` (the float fields of
+:class:`~sim_server.config.RewardConfig`, documented there) by name: what a family's
+``reward`` reads, as ``weights.collision_penalty``. Derived from the dataclass, so a new
+``[reward]`` key is here without another edit."""
+
+
+def reward_weights(config: RewardConfig) -> RewardWeights:
+    """The :data:`RewardWeights` of a scenario's ``[reward]`` table."""
+    return RewardWeights(*(float(getattr(config, name)) for name in RewardWeights._fields))
 
 
 def nearest_unfound(uav_target_d2: np.ndarray, found: np.ndarray) -> np.ndarray:

@@ -1,10 +1,12 @@
-"""The compiled (numba) engine step equals the numpy reference bit for bit (issue 14 part 1).
+"""The compiled (numba) engine step equals the numpy reference bit for bit.
 
 Random scenarios of the three built-in kinds (wargame, wargame_po, spread: no radars), 1-64
 worlds of 3-16 UAVs, short episodes (auto-resets), ranges and weights drawn so that arrivals,
-detections and collisions happen, and commands steering at the targets: every array of every
-step result (observations, rewards, flags, truth) has the same dtype, shape and bytes, and the
-events are the same, in the same order. No tolerance is needed anywhere: the one operation
+detections and collisions happen, every optional reward term on and off, and commands steering
+at the targets: every array of every step result (observations, rewards, flags, truth) has the
+same dtype, shape and bytes, and the events are the same, in the same order. Both kernels run
+the family's one compiled observation and reward; what is compared is the sensing around them
+(numpy's against the compiled loop). No tolerance is needed anywhere: the one operation
 whose numpy version differs from the C library's (``arctan2``, a SIMD approximation) is
 computed by numpy before the kernel.
 """
@@ -52,12 +54,14 @@ def random_scenario(rng: np.random.Generator) -> tuple[Scenario, int]:
                     [0.0, 50.0, rng.uniform(100, 1500 if n <= 6 else 300)])),
                 "accel_max": float(rng.uniform(0.5, 6.0)),
                 "turn_rate_max_deg": float(rng.uniform(5.0, 90.0))},
-        "radar": {"count": 0 if kind == "spread" else int(rng.integers(1, 5)),
+        "radar": {"count": 0 if kind == "spread" else int(rng.choice([1, 2, 3, 4, 9])),
                   "detection_range_m": float(rng.uniform(500.0, 1500.0))},
         "target": {"min_start_distance_m": float(rng.uniform(100.0, 800.0))},
         "episode": {"max_steps": int(rng.integers(4, 60)), "dt": float(rng.uniform(0.5, 3.0))},
         "reward": {"progress_weight": float(rng.choice([0.0, 10.0, rng.uniform(0.1, 5.0)])),
                    "boundary_penalty": float(rng.choice([0.0, 1.0])),
+                   "proximity_penalty": float(rng.choice([0.0, rng.uniform(0.1, 5.0)])),
+                   "proximity_margin_m": float(rng.uniform(100.0, 1500.0)),
                    "collision_penalty": float(rng.uniform(0.0, 2.0)),
                    "arrival_bonus": float(rng.uniform(0.0, 20.0))},
     }
@@ -240,15 +244,23 @@ def test_layouts_are_bit_identical(seed: int) -> None:
         assert a.bit_generator.state == b.bit_generator.state
 
 
-def test_proximity_penalty_is_left_to_numpy() -> None:
-    scenario = load_scenario("wargame", agents=3)
-    if not hasattr(scenario.reward, "proximity_penalty"):
-        pytest.skip("no proximity penalty in this version")
-    scenario = dataclasses.replace(scenario, reward=dataclasses.replace(
-        scenario.reward, proximity_penalty=1.0))
-    assert AcsEngine(scenario).kernel == "numpy"
-    with pytest.raises(KernelUnavailableError, match="proximity_penalty"):
-        AcsEngine(scenario, kernel="numba")
+@pytest.mark.parametrize("radars", [1, 7, 8, 17, 64])
+def test_proximity_penalty_is_compiled_and_identical(radars: int) -> None:
+    """The proximity term runs on the default (compiled) kernel and sums the radars in
+    numpy's order: sequential below 8 radars, pairwise blocks from 8 on."""
+    scenario = parse_scenario({
+        "name": "near-radars", "area": {"size_m": 30_000.0 if radars > 20 else 12_000.0},
+        "uav": {"count": 4}, "radar": {"count": radars, "detection_range_m": 600.0},
+        "reward": {"proximity_penalty": 2.5, "proximity_margin_m": 2_500.0},
+        "episode": {"max_steps": 40}})
+    assert AcsEngine(scenario).kernel == "numba"
+    run_both(scenario, 4, radars, steps=60)
+
+
+def test_agents_study_scenario_with_proximity_is_identical() -> None:
+    avoid = load_scenario("agents/study/scenarios/wargame-avoid.toml", agents=3)
+    assert avoid.reward.proximity_penalty and AcsEngine(avoid).kernel == "numba"
+    run_both(avoid, 4, 6, steps=80)
 
 
 def test_wrap_angle_matches_numpy_at_the_edges() -> None:
@@ -300,14 +312,6 @@ def test_missing_numba_falls_back_or_says_so(monkeypatch: pytest.MonkeyPatch) ->
     wargame = load_scenario("wargame")
     assert resolve_kernel(None, wargame) == "numpy"
     with pytest.raises(KernelUnavailableError, match="numba is not installed"):
-        resolve_kernel("numba", wargame)
-
-
-def test_uncovered_family_falls_back_or_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(kernels, "COMPILED_FAMILIES", ("wargame_po",))
-    wargame = load_scenario("wargame")
-    assert resolve_kernel(None, wargame) == "numpy"
-    with pytest.raises(KernelUnavailableError, match="no compiled observation"):
         resolve_kernel("numba", wargame)
 
 

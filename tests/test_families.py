@@ -1,17 +1,20 @@
-"""Scenario families: the registry, its errors, and the partially observed wargame."""
+"""Scenario families: the registry, its errors, the compiled observations against the numpy
+oracle, and the partially observed wargame."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from observation_oracle import ORACLES
 
 from acs_bridge.local import LocalBackend
 from agents.policies.obs_view import ObservationView
 from sim_server.config import ScenarioError, load_scenario, parse_scenario
 from sim_server.engine import AcsEngine
 from sim_server.env import make_env
-from sim_server.families import FAMILIES, UnknownFamilyError, load_family, wargame_po
-from sim_server.families.contract import Snapshot
+from sim_server.families import FAMILIES, UnknownFamilyError, load_family
+from sim_server.families.contract import PARTS
+from sim_server.kernels.family import FamilyKernels
 from sim_server.sensors import Scratch, relative_geometry
 from tests.test_engine import east, place
 from tests.test_pettingzoo import api_test
@@ -38,6 +41,8 @@ def test_every_family_module_has_its_card_and_parts(name: str) -> None:
     for field in fields:
         assert f"| `{field.name}`" in card, f"the card has no row for {field.name}"
     assert "**Reward**" in card
+    assert all(hasattr(family, part) for part in PARTS)
+    assert family.observation_units(scenario).shape == (sum(f.size for f in fields),)
     assert family.rules(scenario) == [] or all(ok for ok, _ in family.rules(scenario))
     engine = AcsEngine(scenario, 2)
     assert engine.info.observation == fields
@@ -50,6 +55,24 @@ def test_the_default_family_is_the_wargame() -> None:
         scenario = load_scenario(name)
         assert scenario.family.name == "wargame"
         assert AcsEngine(scenario).info.details["family"] == {"name": "wargame"}
+
+
+def test_the_built_in_families_are_the_modules_of_the_package() -> None:
+    from pathlib import Path
+
+    import sim_server.families as package
+
+    modules = {p.stem for p in Path(package.__file__).parent.glob("*.py")}
+    assert set(FAMILIES) == modules - {"__init__", "contract"}
+    assert {"wargame", "wargame_po"} <= set(FAMILIES)
+
+
+def test_a_module_that_is_not_a_family_is_refused_at_load() -> None:
+    with pytest.raises(ScenarioError, match=r"'sim_server.sensors'.* lacks Options, "
+                       r"Constants, rules, observation_fields"):
+        parse_scenario({"name": "x", "family": {"name": "sim_server.sensors"}})
+    with pytest.raises(ScenarioError, match=r"cannot import no_such\.module"):
+        parse_scenario({"name": "x", "family": {"name": "no_such.module"}})
 
 
 def test_unknown_family_is_a_clear_error() -> None:
@@ -82,11 +105,33 @@ def observe(scenario_table: dict, pos: list, radars: list) -> tuple[np.ndarray, 
     radar_a = np.array([radars], float)
     target_a = np.full((k, scenario.n_targets, 2), 4000.0)
     geometry = relative_geometry(pos_a, radar_a, target_a, Scratch())
-    snapshot = Snapshot(pos_a, np.zeros_like(pos_a), geometry,
-                        np.zeros((k, scenario.n_targets), bool))
-    obs = wargame_po.make_observer(scenario).observe(snapshot)
+    obs = FamilyKernels(scenario).observe(pos_a, np.zeros_like(pos_a), radar_a, target_a,
+                                          np.zeros((k, scenario.n_targets), bool), geometry.d2)
     view = ObservationView(AcsEngine(scenario).info)
     return obs, view
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("name", sorted(ORACLES))
+def test_compiled_observations_equal_the_numpy_oracle(name: str, seed: int) -> None:
+    """Random states of 1-8 worlds of 2-16 UAVs, 0-6 radars, 1-12 targets partly found: the
+    family's compiled observation is the oracle's, bit for bit."""
+    rng = np.random.default_rng(seed)
+    n, r, t, k = (int(rng.integers(2, 17)), int(rng.integers(0, 7)), int(rng.integers(1, 13)),
+                  int(rng.integers(1, 9)))
+    family = {"name": name} | ({"radar_sensing_range_m": float(rng.uniform(500, 6000))}
+                               if name == "wargame_po" else {})
+    scenario = parse_scenario({"name": "x", "uav": {"count": n}, "radar": {"count": r},
+                               "target": {"count": t}, "family": family})
+    pos = rng.uniform(-6000, 6000, (k, n, 2))
+    vel = rng.uniform(-35, 35, (k, n, 2))
+    radar_xy, target_xy = rng.uniform(-5000, 5000, (k, r, 2)), rng.uniform(-5000, 5000, (k, t, 2))
+    found = rng.random((k, t)) < 0.4
+    geometry = relative_geometry(pos, radar_xy, target_xy, Scratch())
+    got = FamilyKernels(scenario).observe(pos, vel, radar_xy, target_xy, found, geometry.d2)
+    want = ORACLES[name](scenario, pos, vel, geometry, found)
+    assert (got.dtype, got.shape) == (want.dtype, want.shape)
+    assert got.tobytes() == want.tobytes()
 
 
 def test_radars_beyond_the_sensing_range_are_masked_and_within_are_seen() -> None:

@@ -75,3 +75,40 @@ def test_the_proximity_penalty_is_charged_only_when_weighted() -> None:
             result = engine.step(speed, direction)
         rewards.append(result.reward)
     assert (rewards[1] <= rewards[0] + 1e-6).all() and (rewards[1] < rewards[0]).any()
+
+
+def oracle_reward(cfg, nearest, colliding, detected, arrivals, progress, outside, proximity):
+    """The wargame's reward as whole-array numpy arithmetic (the tests' oracle)."""
+    value = (-nearest / cfg.distance_scale_m - cfg.collision_penalty * colliding
+             - cfg.detection_penalty * detected + cfg.arrival_bonus * arrivals)
+    if cfg.progress_weight:
+        value = value + cfg.progress_weight * progress / cfg.distance_scale_m
+    if cfg.boundary_penalty:
+        value = value - cfg.boundary_penalty * outside
+    if cfg.proximity_penalty:
+        value = value - cfg.proximity_penalty * proximity
+    return value.astype(np.float32)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_compiled_reward_equals_the_numpy_oracle(seed: int) -> None:
+    """Random weights (each optional term on or off, negative ones too) and random terms:
+    the family's compiled reward, as the engine calls it, is the oracle's bit for bit."""
+    from sim_server.config import parse_scenario
+    from sim_server.kernels.family import FamilyKernels
+
+    rng = np.random.default_rng(seed)
+    weights = {name: float(rng.choice([0.0, rng.normal(0.0, 5.0)])) for name in (
+        "collision_penalty", "detection_penalty", "arrival_bonus", "progress_weight",
+        "boundary_penalty", "proximity_penalty")}
+    weights["distance_scale_m"] = float(rng.uniform(1.0, 5000.0))
+    for family in ("wargame", "wargame_po"):
+        scenario = parse_scenario({"name": "x", "reward": weights, "family": {"name": family}})
+        k, n = 7, 5
+        terms = (rng.uniform(0, 9000, (k, n)), rng.random((k, n)) < 0.3,
+                 rng.random((k, n)) < 0.3, rng.integers(0, 3, (k, n)).astype(float),
+                 rng.normal(0, 30, (k, n)), rng.random((k, n)) < 0.3,
+                 rng.uniform(0, 4, (k, n)))
+        got = FamilyKernels(scenario).reward(*terms)
+        want = oracle_reward(scenario.reward, *terms)
+        assert got.dtype == np.float32 and got.tobytes() == want.tobytes()

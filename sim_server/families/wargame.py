@@ -28,17 +28,23 @@ explicit, plus our terms; docs/scenarios.md, Reward)::
 Each UAV's reward depends only on the state, never on the order agents are read.
 
 **Options** (``[family]``): none.
+
+The observation and the reward are the compiled functions :func:`observe` and :func:`reward`,
+which both kernels run; the column writers are shared with ``wargame_po``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from acs_bridge.engine import ObservationField
 from sim_server.config import Scenario
-from sim_server.families.contract import RewardTerms, Snapshot
+from sim_server.families.contract import RewardTerms, World
+from sim_server.kernels.cache import kernel
+from sim_server.rewards import RewardWeights
 
 KM = 1_000.0
 """Metres per kilometre, the unit of every observed position."""
@@ -47,6 +53,10 @@ KM = 1_000.0
 @dataclass(frozen=True)
 class Options:
     """The wargame family has no options."""
+
+
+class Constants(NamedTuple):
+    """The wargame's observation and reward read no number but the ``[reward]`` weights."""
 
 
 def rules(scenario: Scenario) -> list[tuple[bool, str]]:
@@ -68,64 +78,92 @@ def observation_fields(scenario: Scenario) -> tuple[ObservationField, ...]:
     )
 
 
-class ObservationBuilder:
-    """Fills the (K, N, D) observation array from a :class:`Snapshot`."""
-
-    def __init__(self, scenario: Scenario) -> None:
-        n = scenario.uav.count
-        m = n + scenario.radar.count + scenario.n_targets
-        self.v_max = scenario.uav.v_max
-        self.others = np.array([[j for j in range(n) if j != i] for i in range(n)],
-                               dtype=np.intp).reshape(n, n - 1)
-        self._others_flat = (np.arange(n)[:, None] * m + self.others).ravel()
-        sizes = [f.size for f in observation_fields(scenario)]
-        self.slices = np.cumsum([0, *sizes])
-        """Start of each field, then the size D."""
-        self.size = int(self.slices[-1])
-
-    def observe(self, snapshot: Snapshot) -> np.ndarray:
-        """Observations from the positions, velocities, relative positions and found flags.
-
-        Every position value is the float64 ``(other - own) / KM`` rounded once to float32.
-        """
-        pos, vel, (rel, _), found = snapshot
-        k, n, _ = pos.shape
-        s = self.slices
-        obs = np.empty((k, n, self.size), dtype=np.float32)
-        _divide_into(obs[..., s[0]:s[1]], vel, self.v_max)
-        _divide_into(obs[..., s[1]:s[2]], pos, KM)
-        others = np.take(rel.reshape(k, -1, 2), self._others_flat, axis=1)
-        _divide_into(obs[..., s[2]:s[3]], others.reshape(k, n, -1), KM)
-        _divide_into(obs[..., s[3]:s[5]], rel[:, :, n:].reshape(k, n, -1), KM)
-        obs[..., s[5]:s[6]] = found[:, None, :]
-        return obs
+def units_of(fields: tuple[ObservationField, ...], v_max: float) -> np.ndarray:
+    """(D,) divisor of each column of ``fields``, by unit: v_max, :data:`KM` or 1.0 (flags)."""
+    divisor = {"1/v_max": v_max, "km": KM, "flag": 1.0}
+    return np.repeat([divisor[f.unit] for f in fields], [f.size for f in fields])
 
 
-def make_observer(scenario: Scenario) -> ObservationBuilder:
-    """The wargame observation of ``scenario``."""
-    return ObservationBuilder(scenario)
+def observation_units(scenario: Scenario) -> np.ndarray:
+    """Velocities over v_max, positions in km, flags as they are."""
+    return units_of(observation_fields(scenario), float(scenario.uav.v_max))
 
 
-def reward(scenario: Scenario, terms: RewardTerms) -> np.ndarray:
-    """(K, N) float32 rewards: the card's formula with the scenario's ``[reward]`` weights.
+def constants(scenario: Scenario) -> Constants:
+    """No constants."""
+    return Constants()
+
+
+@kernel(inline="always")
+def write_own(raw: np.ndarray, i: int, world: World) -> int:
+    """Write UAV i's velocity and position (``self_vel``, ``self_pos``); return the next column."""
+    raw[i, 0] = world.vel[i, 0]
+    raw[i, 1] = world.vel[i, 1]
+    raw[i, 2] = world.pos[i, 0]
+    raw[i, 3] = world.pos[i, 1]
+    return 4
+
+
+@kernel(inline="always")
+def write_offsets(raw: np.ndarray, i: int, at: int, points: np.ndarray, own_x: float,
+                  own_y: float) -> int:
+    """Write each row of ``points`` (P, 2) minus (own_x, own_y) from column ``at`` on;
+    return the next column."""
+    for p in range(points.shape[0]):
+        raw[i, at] = points[p, 0] - own_x
+        raw[i, at + 1] = points[p, 1] - own_y
+        at += 2
+    return at
+
+
+@kernel(inline="always")
+def write_others(raw: np.ndarray, i: int, at: int, world: World) -> int:
+    """Write the other UAVs' positions minus UAV i's, in UAV order (``other_rel``)."""
+    own_x, own_y = world.pos[i, 0], world.pos[i, 1]
+    for j in range(world.pos.shape[0]):
+        if j != i:
+            raw[i, at] = world.pos[j, 0] - own_x
+            raw[i, at + 1] = world.pos[j, 1] - own_y
+            at += 2
+    return at
+
+
+@kernel(inline="always")
+def write_flags(raw: np.ndarray, i: int, at: int, flags: np.ndarray) -> int:
+    """Write 1.0 or 0.0 for each of ``flags`` from column ``at`` on; return the next column."""
+    for f in range(flags.shape[0]):
+        raw[i, at + f] = 1.0 if flags[f] else 0.0
+    return at + flags.shape[0]
+
+
+@kernel(inline="always")
+def observe(world: World, constants: Constants, raw: np.ndarray) -> None:
+    """Every UAV's observation, in the card's order: own velocity and position, then the
+    other UAVs, radars and targets relative to it, then the found flags."""
+    for i in range(world.pos.shape[0]):
+        own_x, own_y = world.pos[i, 0], world.pos[i, 1]
+        at = write_own(raw, i, world)
+        at = write_others(raw, i, at, world)
+        at = write_offsets(raw, i, at, world.radar_xy, own_x, own_y)
+        at = write_offsets(raw, i, at, world.target_xy, own_x, own_y)
+        write_flags(raw, i, at, world.found)
+
+
+@kernel(inline="always")
+def reward(weights: RewardWeights, constants: Constants, terms: RewardTerms) -> float:
+    """One UAV's reward: the card's formula with the scenario's ``[reward]`` weights.
 
     ``terms.progress`` is the potential-based shaping term (Ng et al. 1999, discount left
-    out); it and ``terms.outside`` only count when their weights are not 0.
+    out); it, ``terms.outside`` and ``terms.proximity`` only count when their weights are not
+    0 (the engine computes them only then).
     """
-    cfg = scenario.reward
-    value = (-terms.nearest / cfg.distance_scale_m
-             - cfg.collision_penalty * terms.colliding
-             - cfg.detection_penalty * terms.detected
-             + cfg.arrival_bonus * terms.arrivals)
-    if cfg.progress_weight:
-        value = value + cfg.progress_weight * terms.progress / cfg.distance_scale_m
-    if cfg.boundary_penalty:
-        value = value - cfg.boundary_penalty * terms.outside
-    if cfg.proximity_penalty:
-        value = value - cfg.proximity_penalty * terms.proximity
-    return value.astype(np.float32)
-
-
-def _divide_into(out: np.ndarray, values: np.ndarray, divisor: float) -> None:
-    """``out[...] = values / divisor``: divided in float64, then rounded once to ``out``'s dtype."""
-    np.divide(values, divisor, out=out, dtype=np.float64, casting="unsafe")
+    w, t = weights, terms
+    value = (-t.nearest / w.distance_scale_m - w.collision_penalty * t.colliding
+             - w.detection_penalty * t.detected + w.arrival_bonus * t.arrivals)
+    if w.progress_weight != 0.0:
+        value = value + w.progress_weight * t.progress / w.distance_scale_m
+    if w.boundary_penalty != 0.0:
+        value = value - w.boundary_penalty * t.outside
+    if w.proximity_penalty != 0.0:
+        value = value - w.proximity_penalty * t.proximity
+    return value

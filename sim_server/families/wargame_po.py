@@ -31,13 +31,16 @@ costs ``detection_penalty`` when the UAV is inside its detection range.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from acs_bridge.engine import ObservationField
 from sim_server.config import Scenario
 from sim_server.families import wargame
-from sim_server.families.contract import Snapshot
+from sim_server.families.contract import World
+from sim_server.families.wargame import write_flags, write_offsets, write_others, write_own
+from sim_server.kernels.cache import kernel
 from sim_server.sensors import squared_range
 
 reward = wargame.reward
@@ -50,6 +53,14 @@ class Options:
 
     radar_sensing_range_m: float = 3_000.0
     """A radar within this horizontal distance (<=) of a UAV is in its observation, m."""
+
+
+class Constants(NamedTuple):
+    """What the partial observation reads."""
+
+    seen_d2: float
+    """The squared sensing bound (:func:`~sim_server.sensors.squared_range` of
+    ``radar_sensing_range_m``): a radar is seen where its squared distance is <= it."""
 
 
 def rules(scenario: Scenario) -> list[tuple[bool, str]]:
@@ -69,30 +80,32 @@ def observation_fields(scenario: Scenario) -> tuple[ObservationField, ...]:
     return (*fields[:at], seen, *fields[at:])
 
 
-class PartialObservationBuilder:
-    """The wargame observation with far radars masked and a ``radar_seen`` flag per radar."""
-
-    def __init__(self, scenario: Scenario) -> None:
-        self.full = wargame.ObservationBuilder(scenario)
-        self.n, self.r = scenario.uav.count, scenario.radar.count
-        fields = [f.name for f in wargame.observation_fields(scenario)]
-        at = fields.index("radar_rel")
-        self._radar = slice(int(self.full.slices[at]), int(self.full.slices[at + 1]))
-        """Where ``radar_rel`` lies in the wargame observation."""
-        options: Options = scenario.family.options
-        self._seen_d2 = squared_range(options.radar_sensing_range_m)
-
-    def observe(self, snapshot: Snapshot) -> np.ndarray:
-        """(K, N, D) observations: the wargame's, radars beyond the sensing range zeroed."""
-        full = self.full.observe(snapshot)
-        k, n, _ = full.shape
-        seen = snapshot.geometry.d2[:, :, self.n:self.n + self.r] <= self._seen_d2
-        radar = full[..., self._radar].reshape(k, n, self.r, 2)
-        masked = np.where(seen[..., None], radar, np.float32(0.0)).reshape(k, n, -1)
-        return np.concatenate((full[..., :self._radar.start], masked,
-                               seen.astype(np.float32), full[..., self._radar.stop:]), axis=-1)
+def observation_units(scenario: Scenario) -> np.ndarray:
+    """The wargame's units, flags for ``radar_seen``."""
+    return wargame.units_of(observation_fields(scenario), float(scenario.uav.v_max))
 
 
-def make_observer(scenario: Scenario) -> PartialObservationBuilder:
-    """The partial observation of ``scenario``."""
-    return PartialObservationBuilder(scenario)
+def constants(scenario: Scenario) -> Constants:
+    """The squared sensing bound of the scenario's ``radar_sensing_range_m``."""
+    options: Options = scenario.family.options
+    return Constants(squared_range(options.radar_sensing_range_m))
+
+
+@kernel(inline="always")
+def observe(world: World, constants: Constants, raw: np.ndarray) -> None:
+    """The wargame's observation with the radars beyond the sensing range zeroed, and the
+    ``radar_seen`` flags after the radars."""
+    n_radars = world.radar_xy.shape[0]
+    for i in range(world.pos.shape[0]):
+        own_x, own_y = world.pos[i, 0], world.pos[i, 1]
+        at = write_own(raw, i, world)
+        at = write_others(raw, i, at, world)
+        flags = at + 2 * n_radars
+        for r in range(n_radars):
+            seen = world.d2_radar[i, r] <= constants.seen_d2
+            raw[i, at] = world.radar_xy[r, 0] - own_x if seen else 0.0
+            raw[i, at + 1] = world.radar_xy[r, 1] - own_y if seen else 0.0
+            raw[i, flags + r] = 1.0 if seen else 0.0
+            at += 2
+        at = write_offsets(raw, i, flags + n_radars, world.target_xy, own_x, own_y)
+        write_flags(raw, i, at, world.found)

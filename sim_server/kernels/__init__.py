@@ -2,16 +2,19 @@
 
 ``AcsEngine(..., kernel=...)`` and ``acs-server --kernel`` pick how a step is computed:
 
-- ``"numpy"``: the reference implementation (``sim_server.dynamics``, ``sensors``, ``rewards``
-  and the families' observers), vectorised numpy;
+- ``"numpy"``: the reference implementation of flight, layouts and sensing
+  (``sim_server.dynamics``, ``layout``, ``sensors``, ``rewards``), vectorised numpy;
 - ``"numba"``: the same step as a few compiled loops over worlds and UAVs
-  (:mod:`sim_server.kernels.flight`, :mod:`~sim_server.kernels.sense`,
-  :mod:`~sim_server.kernels.observe`, glued by :mod:`~sim_server.kernels.step`), bit for bit
+  (:mod:`sim_server.kernels.flight`, :mod:`~sim_server.kernels.layout`,
+  :mod:`~sim_server.kernels.sense`, glued by :mod:`~sim_server.kernels.step`), bit for bit
   the reference's results (``tests/test_compiled_engine.py``).
 
-``None`` (the default) means numba when it can be imported and the scenario is one the kernels
-cover (:func:`unsupported`), else numpy. This module imports no numba, so the choice costs
-nothing where it is not installed.
+Either way the observation and the reward are the family's own compiled functions, written
+once (``sim_server.families.contract``; :mod:`~sim_server.kernels.family`): every family and
+every ``[reward]`` term runs on both kernels, so no scenario is ever left to numpy. ``None``
+(the default) therefore means numba wherever it can be imported, and numpy only where it
+cannot (``acs-server`` says so in its start-up log: ``kernel numpy (numba is not
+installed)``). This module imports no numba, so the choice costs nothing there.
 """
 
 from __future__ import annotations
@@ -25,12 +28,9 @@ if TYPE_CHECKING:
 KERNELS = ("numba", "numpy")
 """Kernel names, as ``--kernel`` takes them."""
 
-COMPILED_FAMILIES = ("wargame", "wargame_po")
-"""Scenario families whose observation and reward the compiled kernels build."""
-
 
 class KernelUnavailableError(ValueError):
-    """The kernel asked for cannot run here (numba missing) or on this scenario."""
+    """The kernel asked for cannot run here (numba missing)."""
 
 
 def numba_available() -> bool:
@@ -38,31 +38,19 @@ def numba_available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-def unsupported(scenario: Scenario) -> str | None:
-    """Why the compiled kernels cannot step ``scenario``, or None when they can."""
-    if scenario.family.name not in COMPILED_FAMILIES:
-        return (f"family {scenario.family.name!r} has no compiled observation "
-                f"(compiled: {', '.join(COMPILED_FAMILIES)})")
-    if scenario.reward.proximity_penalty:  # route_distance is: numpy's fields, passed in
-        return "[reward] proximity_penalty has no compiled reward term"
-    return None
-
-
 def resolve_kernel(kernel: str | None, scenario: Scenario) -> str:
-    """The kernel to use for ``kernel`` (a name of :data:`KERNELS`, or None: the best here).
+    """The kernel to use for ``kernel`` (a name of :data:`KERNELS`, or None: numba where it
+    is installed) on ``scenario`` (every scenario runs on both).
 
     Raises :class:`KernelUnavailableError` when ``"numba"`` is asked for and numba is not
-    installed or cannot step the scenario, and ``ValueError`` for an unknown name.
+    installed, and ``ValueError`` for an unknown name.
     """
     if kernel is None:
-        return "numba" if numba_available() and unsupported(scenario) is None else "numpy"
+        return "numba" if numba_available() else "numpy"
     if kernel not in KERNELS:
         raise ValueError(f"unknown kernel {kernel!r}; known: {', '.join(KERNELS)}")
-    if kernel == "numba":
-        if not numba_available():
-            raise KernelUnavailableError(
-                "kernel 'numba' asked for but numba is not installed (pip install numba, "
-                "see constraints.txt), or use kernel 'numpy'")
-        if (why := unsupported(scenario)) is not None:
-            raise KernelUnavailableError(f"kernel 'numba' cannot step this scenario: {why}")
+    if kernel == "numba" and not numba_available():
+        raise KernelUnavailableError(
+            "kernel 'numba' asked for but numba is not installed (pip install numba, "
+            "see constraints.txt), or use kernel 'numpy'")
     return kernel

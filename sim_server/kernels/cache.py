@@ -68,5 +68,18 @@ def where() -> str:
 def kernel(**options: Any) -> Callable[[Callable[..., Any]], Any]:
     """``numba.njit`` with the kernels' options: cached on disk, releasing the GIL, and numpy's
     error model (a float division by zero gives inf/NaN instead of raising, which lets loops
-    of divisions be vectorised; no kernel divides by zero). ``options`` add to them."""
-    return numba_with_cache().njit(cache=True, nogil=True, error_model="numpy", **options)
+    of divisions be vectorised; no kernel divides by zero). ``options`` add to them.
+
+    Where numba cannot be imported the function is left as it is: it then runs as plain
+    Python (the same results, slowly), which only the numpy kernel does there.
+    """
+    try:
+        numba = numba_with_cache()
+    except ImportError:
+        return _plain
+    return numba.njit(cache=True, nogil=True, error_model="numpy", **options)
+
+
+def _plain(function: Callable[..., Any]) -> Callable[..., Any]:
+    """The identity decorator, :func:`kernel` without numba."""
+    return function

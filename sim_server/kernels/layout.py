@@ -128,6 +128,7 @@ def generate_layout(s: Scenario, rng: np.random.Generator) -> Layout:
             break
         bits.advance(PERIOD - block)
         block *= 4
+    used = int(used)  # a numpy integer when the kernel runs as plain Python
     bits.advance(PERIOD - (block - used))
     _BLOCKS[n, r, t] = max(FIRST_BLOCK, min(block, 2 * used))
     if code:

@@ -5,9 +5,10 @@ A step resets the worlds that ended last step (each reset world's layout is draw
 a tick with resets), flies (:func:`~sim_server.kernels.flight.fly`, or the engine's own
 :class:`Movement` when it is not the kinematic one), starts the UAV geodesy (as the numpy step
 does: a helper thread for large batches), then senses, rewards and observes every world in one
-call (:func:`~sim_server.kernels.sense.sense`). No Python loop runs over worlds or UAVs on a
-tick without resets; the only loops left are over the step's events, each turned into its
-event map, and, on a tick with resets, ``BatchedWorlds.reset_worlds``'s over the reset worlds.
+call (the family's copy of :func:`~sim_server.kernels.sense.sense`). No Python loop runs over
+worlds or UAVs on a tick without resets; the only loops left are over the step's events, each
+turned into its event map, and, on a tick with resets, ``BatchedWorlds.reset_worlds``'s over the
+reset worlds.
 """
 
 from __future__ import annotations
@@ -24,20 +25,16 @@ from acs_bridge.engine import StepResult
 from acs_bridge.events import Event
 from sim_server.dynamics import KinematicFlight
 from sim_server.kernels import cache
+from sim_server.kernels.family import as_float64
 from sim_server.kernels.flight import fly
 from sim_server.kernels.layout import draw_layouts, generate_layout
-from sim_server.kernels.observe import WARGAME, WARGAME_PO, units
-from sim_server.kernels.sense import sense
+from sim_server.kernels.specialise import copies, specialised_families
 from sim_server.movement import KinematicMovement
 from sim_server.sensors import squared_range
 from sim_server.world import UavGeodesy
 
 if TYPE_CHECKING:
     from sim_server.engine import AcsEngine
-
-FAMILY_CODES = {"wargame": WARGAME, "wargame_po": WARGAME_PO}
-"""Family name -> the kernels' family code."""
-
 
 @dataclass(frozen=True)
 class CompileReport:
@@ -61,34 +58,33 @@ _REPORT: list[CompileReport] = []
 
 
 def warm_up() -> CompileReport:
-    """Compile (or load) every kernel once per process by stepping a tiny engine; report it."""
+    """Compile (or load) every kernel once per process by stepping a tiny engine of each
+    built-in family (``sim_server.families.FAMILIES``) and of each other family specialised
+    so far (a server's scenario was loaded before: its family is warmed too, where a tiny
+    scenario with its default options is one); report it."""
     if _REPORT:
         return _REPORT[0]
-    from sim_server.config import parse_scenario
+    from sim_server.config import ScenarioError, parse_scenario
     from sim_server.engine import AcsEngine
+    from sim_server.families import FAMILIES
 
     start = time.perf_counter()
-    for family in FAMILY_CODES:
-        tiny = parse_scenario({"name": "warm-up", "uav": {"count": 2},
-                               "radar": {"count": 1}, "family": {"name": family}})
+    built_in = set(FAMILIES.values())
+    for family in [*FAMILIES, *(m for m in specialised_families() if m not in built_in)]:
+        try:
+            tiny = parse_scenario({"name": "warm-up", "uav": {"count": 2},
+                                   "radar": {"count": 1}, "family": {"name": family}})
+        except ScenarioError:
+            continue  # a family whose options have no defaults compiles on its first step
         engine = AcsEngine(tiny, 1, kernel="numba")
         engine.reset(0)
         engine.step(*engine.hold_command())
     seconds = time.perf_counter() - start
-    kernels = (fly, sense, draw_layouts)
+    kernels = (fly, draw_layouts, *copies())
     hits = sum(sum(kernel.stats.cache_hits.values()) for kernel in kernels)
     misses = sum(sum(kernel.stats.cache_misses.values()) for kernel in kernels)
     _REPORT.append(CompileReport(seconds, hits > 0 and misses == 0, cache.where()))
     return _REPORT[0]
-
-
-def _as_float64(values: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-    """``values`` broadcast to ``shape`` as a writable C-contiguous float64 array (itself if it
-    is one; a read-only array would be another type to numba, compiled once more)."""
-    if np.shape(values) != shape:
-        values = np.broadcast_to(values, shape)
-    out = np.ascontiguousarray(values, dtype=np.float64)
-    return out if out.flags.writeable else out.copy()
 
 
 class CompiledStep:
@@ -102,27 +98,19 @@ class CompiledStep:
                           and type(flight) is KinematicFlight)
         """Fly with :func:`fly` (else with ``engine.movement``)."""
         self.flight = flight
-        self.family = FAMILY_CODES[s.family.name]
-        options = s.family.options
-        self.seen_d2 = (squared_range(options.radar_sensing_range_m)
-                        if self.family == WARGAME_PO else 0.0)
-        u, rw = s.uav, s.reward
-        self.ranges = np.array([squared_range(u.collision_range_m),
+        self.family = engine.family_kernels
+        """The family's compiled parts (its ``sense``, units, weights and constants)."""
+        self.sense = self.family.sense
+        u = s.uav
+        self.ranges = np.array([squared_range(u.collision_range_m),  # sense.RANGES
                                 squared_range(s.radar.detection_range_m),
                                 squared_range(u.surveillance_range_m)])
-        self.weights = np.array([rw.distance_scale_m, rw.collision_penalty,
-                                 rw.detection_penalty, rw.arrival_bonus, rw.progress_weight,
-                                 rw.boundary_penalty], dtype=np.float64)
         k, n, t = engine.worlds.n_worlds, u.count, s.n_targets
         self.arrivals = np.zeros((k * t, 3), np.int64)
         self.detections = np.zeros((k * n, 3), np.int64)
         self.collisions = np.zeros((k * (n * (n - 1) // 2), 3), np.int64)
         self.no_goal = np.zeros((0, 0, 0))
         engine.worlds.generate_layout = generate_layout
-        self.unit = units(self.family, n, s.radar.count, t, float(u.v_max))
-        if self.unit.size != sum(f.size for f in engine.info.observation):
-            raise ValueError(f"family {s.family.name!r}: its observation layout is not the "
-                             "compiled one (sim_server.kernels.observe)")
 
     def step(self, velocity: np.ndarray, direction: np.ndarray) -> StepResult:
         """What ``AcsEngine.step`` returns, from the kernels."""
@@ -140,12 +128,12 @@ class CompiledStep:
         w = self.engine.worlds
         if not self.kinematic:
             vel = self.engine.movement.move(w, live, any_reset, velocity, direction, dt)
-            return _as_float64(vel, w.pos.shape)
+            return as_float64(vel, w.pos.shape)
         f = self.flight
         shape = w.speed.shape
-        v_cmd = _as_float64(velocity, shape)
+        v_cmd = as_float64(velocity, shape)
         # numpy's arctan2 (SIMD) is the reference: computed here, not in the kernel
-        wanted = _as_float64(np.arctan2(direction[..., 1], direction[..., 0]), shape)
+        wanted = as_float64(np.arctan2(direction[..., 1], direction[..., 0]), shape)
         speed, heading = np.empty(shape), np.empty(shape)
         pos, vel = np.empty(w.pos.shape), np.empty(w.pos.shape)
         fly(w.speed, w.heading, w.pos, v_cmd, wanted, live, dt, f.accel_max * dt,
@@ -165,11 +153,12 @@ class CompiledStep:
         terminated, truncated = np.empty(k, bool), np.empty(k, bool)
         status = np.empty((k, n), np.uint8)
         vel_enu = np.empty((k, n, 3), np.float32)
-        obs = np.empty((k, n, self.unit.size), np.float32)
-        n_arr, n_det, n_col = sense(
-            self.family, resetting, w.pos, vel, w.radar_xy, w.target_xy, goal,
-            routes is not None, self.ranges, self.weights, s.area.size_m / 2,
-            s.episode.max_steps, self.seen_d2, self.unit, w.found, w.detected,
+        f = self.family
+        obs = np.empty((k, n, f.unit.size), np.float32)
+        n_arr, n_det, n_col = self.sense(
+            resetting, w.pos, vel, w.radar_xy, w.target_xy, goal, routes is not None,
+            self.ranges, float(s.radar.detection_range_m), f.weights, f.constants,
+            s.area.size_m / 2, s.episode.max_steps, f.unit, w.found, w.detected,
             w.was_detected, w.arrived, w.contacts, w.episode_step, e._nearest, w.done,
             reward, terminated, truncated, status, vel_enu, obs,
             self.arrivals, self.detections, self.collisions)
