@@ -59,9 +59,9 @@ _REPORT: list[CompileReport] = []
 
 def warm_up() -> CompileReport:
     """Compile (or load) every kernel once per process by stepping a tiny engine of each
-    built-in family (``sim_server.families.FAMILIES``) and of each other family specialised
-    so far (a server's scenario was loaded before: its family is warmed too, where a tiny
-    scenario with its default options is one); report it."""
+    family an engine was made for so far (a server's scenario's: its engine exists when the
+    server logs this), or of every built-in family (``sim_server.families.FAMILIES``) when
+    none was; report it. A family whose options have no defaults is left to its first step."""
     if _REPORT:
         return _REPORT[0]
     from sim_server.config import ScenarioError, parse_scenario
@@ -69,13 +69,12 @@ def warm_up() -> CompileReport:
     from sim_server.families import FAMILIES
 
     start = time.perf_counter()
-    built_in = set(FAMILIES.values())
-    for family in [*FAMILIES, *(m for m in specialised_families() if m not in built_in)]:
+    for family in specialised_families() or list(FAMILIES.values()):
         try:
             tiny = parse_scenario({"name": "warm-up", "uav": {"count": 2},
                                    "radar": {"count": 1}, "family": {"name": family}})
         except ScenarioError:
-            continue  # a family whose options have no defaults compiles on its first step
+            continue
         engine = AcsEngine(tiny, 1, kernel="numba")
         engine.reset(0)
         engine.step(*engine.hold_command())
