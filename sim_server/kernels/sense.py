@@ -96,7 +96,6 @@ def sense(resetting: np.ndarray, pos: np.ndarray, vel: np.ndarray,
     n_col = 0
     credited = np.zeros(n_uavs)
     before = np.zeros(n_uavs)
-    depth = np.zeros(n_radars)
     d2_uav = np.empty((n_uavs, n_uavs))
     d2_radar = np.empty((n_uavs, n_radars))
     d2_target = np.empty((n_uavs, n_targets))
@@ -151,7 +150,7 @@ def sense(resetting: np.ndarray, pos: np.ndarray, vel: np.ndarray,
             progress = nearest[k, i] - before[i] if w.progress_weight != 0.0 else 0.0
             outside = w.boundary_penalty != 0.0 and (abs(pos[k, i, 0]) > half_size
                                                       or abs(pos[k, i, 1]) > half_size)
-            near_radars = (proximity(d2_radar, i, detection_m, w.proximity_margin_m, depth)
+            near_radars = (proximity(d2_radar, i, detection_m, w.proximity_margin_m)
                            if w.proximity_penalty != 0.0 else 0.0)
             value = family_reward(w, c, RewardTerms(near, colliding, det, credited[i],
                                                     progress, outside, near_radars))

@@ -17,7 +17,7 @@ import numpy as np
 from sim_server.kernels.cache import kernel
 
 PAIRWISE_BLOCK = 128
-"""The longest sum :func:`pairwise_sum` reproduces (numpy's block; ``[radar] count`` <= 64)."""
+"""The longest sum :func:`proximity` reproduces (numpy's block; ``[radar] count`` <= 64)."""
 
 
 @kernel(inline="always")
@@ -49,41 +49,42 @@ def nearest_unfound(d2_goal: np.ndarray, i: int, found: np.ndarray, k: int) -> f
 
 
 @kernel(inline="always")
-def pairwise_sum(values: np.ndarray) -> float:
-    """``np.sum`` of up to :data:`PAIRWISE_BLOCK` float64 values, in numpy's order."""
-    n = values.shape[0]
-    if n < 8:
-        total = 0.0
-        for q in range(n):
-            total += values[q]
-        return total
-    r0, r1, r2, r3 = values[0], values[1], values[2], values[3]
-    r4, r5, r6, r7 = values[4], values[5], values[6], values[7]
-    q = 8
-    while q < n - n % 8:
-        r0 += values[q]
-        r1 += values[q + 1]
-        r2 += values[q + 2]
-        r3 += values[q + 3]
-        r4 += values[q + 4]
-        r5 += values[q + 5]
-        r6 += values[q + 6]
-        r7 += values[q + 7]
-        q += 8
-    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while q < n:
-        total += values[q]
-        q += 1
-    return total
+def depth(d2_radar: np.ndarray, i: int, r: int, edge: float, margin_m: float) -> float:
+    """UAV i's depth into radar r's zone, in margins: ``max((edge - d) / margin_m, 0)``
+    (``np.maximum``'s result: a NaN would stay NaN)."""
+    value = (edge - math.sqrt(d2_radar[i, r])) / margin_m
+    return 0.0 if value < 0.0 else value
 
 
 @kernel(inline="always")
-def proximity(d2_radar: np.ndarray, i: int, range_m: float, margin_m: float,
-              depth: np.ndarray) -> float:
+def proximity(d2_radar: np.ndarray, i: int, range_m: float, margin_m: float) -> float:
     """UAV i's depth into the zones of ``margin_m`` beyond the radars' ``range_m``, in
-    margins, summed over radars, as ``rewards.radar_proximity`` (``depth``: (R,) work space)."""
+    margins, summed over the radars in ``np.sum``'s order (see the module docstring), as
+    ``rewards.radar_proximity``; at most :data:`PAIRWISE_BLOCK` radars."""
     edge = range_m + margin_m
-    for r in range(d2_radar.shape[1]):
-        value = (edge - math.sqrt(d2_radar[i, r])) / margin_m
-        depth[r] = 0.0 if value < 0.0 else value  # np.maximum(value, 0.0); NaN stays NaN
-    return pairwise_sum(depth)
+    n = d2_radar.shape[1]
+    if n < 8:
+        total = 0.0
+        for r in range(n):
+            total += depth(d2_radar, i, r, edge, margin_m)
+        return total
+    p0, p1 = depth(d2_radar, i, 0, edge, margin_m), depth(d2_radar, i, 1, edge, margin_m)
+    p2, p3 = depth(d2_radar, i, 2, edge, margin_m), depth(d2_radar, i, 3, edge, margin_m)
+    p4, p5 = depth(d2_radar, i, 4, edge, margin_m), depth(d2_radar, i, 5, edge, margin_m)
+    p6, p7 = depth(d2_radar, i, 6, edge, margin_m), depth(d2_radar, i, 7, edge, margin_m)
+    r = 8
+    while r < n - n % 8:
+        p0 += depth(d2_radar, i, r, edge, margin_m)
+        p1 += depth(d2_radar, i, r + 1, edge, margin_m)
+        p2 += depth(d2_radar, i, r + 2, edge, margin_m)
+        p3 += depth(d2_radar, i, r + 3, edge, margin_m)
+        p4 += depth(d2_radar, i, r + 4, edge, margin_m)
+        p5 += depth(d2_radar, i, r + 5, edge, margin_m)
+        p6 += depth(d2_radar, i, r + 6, edge, margin_m)
+        p7 += depth(d2_radar, i, r + 7, edge, margin_m)
+        r += 8
+    total = ((p0 + p1) + (p2 + p3)) + ((p4 + p5) + (p6 + p7))
+    while r < n:
+        total += depth(d2_radar, i, r, edge, margin_m)
+        r += 1
+    return total
