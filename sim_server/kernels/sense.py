@@ -96,6 +96,7 @@ def sense(resetting: np.ndarray, pos: np.ndarray, vel: np.ndarray,
     n_col = 0
     credited = np.zeros(n_uavs)
     before = np.zeros(n_uavs)
+    near_radars = np.zeros(n_uavs)
     d2_uav = np.empty((n_uavs, n_uavs))
     d2_radar = np.empty((n_uavs, n_radars))
     d2_target = np.empty((n_uavs, n_targets))
@@ -117,6 +118,9 @@ def sense(resetting: np.ndarray, pos: np.ndarray, vel: np.ndarray,
         if w.progress_weight != 0.0:  # measured to the targets unfound when the step began
             for i in range(n_uavs):
                 before[i] = nearest_unfound(goal, i, found, k)
+        if w.proximity_penalty != 0.0:  # out of the loop below, which it would slow down
+            for i in range(n_uavs):
+                near_radars[i] = proximity(d2_radar, i, detection_m, w.proximity_margin_m)
         credited[:] = 0.0
         if live:
             n_arr = credit_arrivals(k, found, d2_target, surv_d2, credited, arrivals, n_arr)
@@ -150,10 +154,8 @@ def sense(resetting: np.ndarray, pos: np.ndarray, vel: np.ndarray,
             progress = nearest[k, i] - before[i] if w.progress_weight != 0.0 else 0.0
             outside = w.boundary_penalty != 0.0 and (abs(pos[k, i, 0]) > half_size
                                                       or abs(pos[k, i, 1]) > half_size)
-            near_radars = (proximity(d2_radar, i, detection_m, w.proximity_margin_m)
-                           if w.proximity_penalty != 0.0 else 0.0)
             value = family_reward(w, c, RewardTerms(near, colliding, det, credited[i],
-                                                    progress, outside, near_radars))
+                                                    progress, outside, near_radars[i]))
             nearest[k, i] = near
             reward[k, i] = value if live else 0.0
             status[k, i] = ((STATUS_DETECTED if det else 0)
