@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from test_compiled_engine import run_both
 
-from agents.policies.obs_view import ObservationView
+from agents.pilots.obs_view import ObservationView
 from sim_server.config import Scenario, load_scenario, parse_scenario
 from sim_server.engine import AcsEngine
 from sim_server.families import FAMILIES
