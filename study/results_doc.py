@@ -355,6 +355,9 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     parts.append("As each run was started, from its `run.json`. Flags renamed since then: "
                  "`--json` and `--save` are `--out`, `--idle-exit` is `--idle-timeout`, "
                  "the scenario files of `agents/study/scenarios/` are in `study/scenarios/`, "
+                 "`python -m bench.shield_probe CHECKPOINT --save` copies are now written by "
+                 "`study/flown.py` (flown runs evaluate the source with `acs-eval --flight "
+                 "actor --shield ...`), "
                  "`--no-bar` is still accepted, and flight options given with `--set` "
                  "(`shield_margin_m`, `homing_m`, `action_repeat`, ...) are now flight "
                  "options beside the hyperparameters (docs/training.md).")
