@@ -15,10 +15,10 @@ from collections.abc import Sequence
 from study.results_doc import (
     METRICS,
     RunRecord,
-    _cell,
-    _fmt,
-    _seed_mean,
     flown_group,
+    interval_text,
+    report_cell,
+    seed_mean,
 )
 
 GOALS = {3: (0.80, 429.0, 2.9), 4: (0.70, 612.0, 3.8)}
@@ -41,14 +41,15 @@ def _row(record: RunRecord, change: str) -> str:
     wall = record.run.get("train_wall_s")
     return (f"| `{record.run['variant']}` | {change} | {record.run['seed']} | "
             f"{'—' if wall is None else f'{wall / 60:.1f}'} | {ticks} | {updates} | "
-            f"{r['episodes']} | {_cell(r, 'steps_per_episode')} | "
-            f"{_cell(r, 'arrivals_per_episode')} | {_cell(r, 'detections_per_episode')} | "
+            f"{r['episodes']} | {report_cell(r, 'steps_per_episode')} | "
+            f"{report_cell(r, 'arrivals_per_episode')} | "
+            f"{report_cell(r, 'detections_per_episode')} | "
             f"{r['success_rate']:.1%} |")
 
 
 def _mean_row(records: list[RunRecord], label: str) -> str:
-    cells = [_fmt(k, *_seed_mean(records, k)) for k in METRICS[:3]]
-    success = _seed_mean(records, "success_rate")[0]
+    cells = [interval_text(k, *seed_mean(records, k)) for k in METRICS[:3]]
+    success = seed_mean(records, "success_rate")[0]
     return f"| **{label}** | mean of {len(records)} seeds | — | — | — | — | — | " \
         f"{' | '.join(cells)} | {success:.1%} |"
 
@@ -68,8 +69,8 @@ SEEDS_ASKED = 3
 
 def _best(groups: dict[str, list[RunRecord]]) -> tuple[str, list[RunRecord], dict[str, float]]:
     """The group with the best mean success, and its seed means."""
-    name, full = max(groups.items(), key=lambda g: _seed_mean(g[1], "success_rate")[0])
-    return name, full, {k: _seed_mean(full, k)[0] for k in ("success_rate", "steps_per_episode",
+    name, full = max(groups.items(), key=lambda g: seed_mean(g[1], "success_rate")[0])
+    return name, full, {k: seed_mean(full, k)[0] for k in ("success_rate", "steps_per_episode",
                                                             "arrivals_per_episode")}
 
 

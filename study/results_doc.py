@@ -68,14 +68,15 @@ def load_records(results: Path) -> list[RunRecord]:
     return records
 
 
-def _fmt(key: str, mean: float, half: float) -> str:
+def interval_text(key: str, mean: float, half: float) -> str:
     """``mean ± half``: steps to 0.1, per-episode counts to 0.01."""
     digits = 1 if key.startswith("steps") else 2
     return f"{mean:.{digits}f} ± {half:.{digits}f}"
 
 
-def _cell(report: dict[str, Any], key: str) -> str:
-    return _fmt(key, report[key], report[key + "_ci95"])
+def report_cell(report: dict[str, Any], key: str) -> str:
+    """A report's metric with its 95 % interval, as a table cell."""
+    return interval_text(key, report[key], report[key + "_ci95"])
 
 
 def _train_minutes(record: RunRecord) -> str:
@@ -86,9 +87,10 @@ def _train_minutes(record: RunRecord) -> str:
 def table_row(label: str, record: RunRecord) -> str:
     """One row of a results table (the columns of :data:`HEADER`) for ``record``."""
     r = record.report
-    return (f"| {label} | {r['episodes']} | {_cell(r, 'steps_per_episode')} | "
-            f"{_cell(r, 'arrivals_per_episode')} | {_cell(r, 'detections_per_episode')} | "
-            f"{_cell(r, 'collisions_per_episode')} | {r['success_rate']:.1%} | "
+    return (f"| {label} | {r['episodes']} | {report_cell(r, 'steps_per_episode')} | "
+            f"{report_cell(r, 'arrivals_per_episode')} | "
+            f"{report_cell(r, 'detections_per_episode')} | "
+            f"{report_cell(r, 'collisions_per_episode')} | {r['success_rate']:.1%} | "
             f"{_train_minutes(record)} |")
 
 
@@ -98,7 +100,7 @@ HEADER = ("| run | episodes | steps per episode | arrivals per episode | UAVs de
 """Columns of every results table (values: mean ± 95% interval half-width)."""
 
 
-def _seed_mean(records: list[RunRecord], key: str) -> tuple[float, float]:
+def seed_mean(records: list[RunRecord], key: str) -> tuple[float, float]:
     """Mean over seeds of a metric and a 95% interval over the seed means (0 for one seed)."""
     values = [r.report[key] for r in records]
     mean = sum(values) / len(values)
@@ -211,8 +213,8 @@ def flown_group(record: RunRecord) -> str:
 
 def _mean_of_seeds(label: str, members: list[RunRecord]) -> str:
     """A bold table row of the seed means of ``members`` (one per seed)."""
-    cells = [_fmt(k, *_seed_mean(members, k)) for k in METRICS]
-    success = _seed_mean(members, "success_rate")[0]
+    cells = [interval_text(k, *seed_mean(members, k)) for k in METRICS]
+    success = seed_mean(members, "success_rate")[0]
     return f"| **{label}, mean of {len(members)} seeds** | — | {' | '.join(cells)} | " \
         f"{success:.1%} | — |"
 
