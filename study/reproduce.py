@@ -43,6 +43,11 @@ PARTIAL = ("wargame_po", 3)
 within a sensing range; MADDPG and fast-MARDPG get the full 30 minutes each (seeds 0, 1, 2)."""
 EVAL_EPISODES = 1000
 """Episodes of each evaluation (1000, as the paper's Table 1)."""
+EVAL_SEED = 12345
+"""Layout seed of every evaluation."""
+UNSEEN_SEED = 20261225
+"""Layout seed of the check on layouts never used in training or tuning (``eval-unseen.json``
+of the runs that ask for it): no run trains on it and no setting was chosen by it."""
 EVAL_WORLDS = 32
 """Worlds of each evaluation."""
 
@@ -73,6 +78,11 @@ class Run:
     scenario_file: str = ""
     """A scenario file to train on instead of the built-in ``scenario`` (the same task with
     other reward weights); the evaluation always flies the built-in one."""
+    flight: tuple[str, ...] = ()
+    """``acs-eval`` flight flags of the evaluations (e.g. ``--flight actor``: the actor
+    alone); none: as the policy was trained."""
+    unseen_episodes: int = 0
+    """Episodes of the second evaluation, on :data:`UNSEEN_SEED`'s layouts (0: none)."""
 
     @property
     def name(self) -> str:
@@ -98,12 +108,16 @@ class Run:
                   if self.continues else []),
                 "--out", str(RUNS_DIR / self.name), "--no-bar"]
 
-    def eval_command(self) -> list[str]:
-        """The ``acs-eval`` command line of this run's final checkpoint."""
+    def eval_command(self, unseen: bool = False) -> list[str]:
+        """The ``acs-eval`` command line of this run's final checkpoint (``unseen``: on the
+        layouts of :data:`UNSEEN_SEED`, into ``eval-unseen.json``)."""
+        episodes, seed, report = ((self.unseen_episodes, UNSEEN_SEED, "eval-unseen.json")
+                                  if unseen else (self.eval_episodes, EVAL_SEED, "eval.json"))
         return ["acs-eval", str(RUNS_DIR / self.name / "policy.pt"),
                 *(["--scenario", self.scenario] if self.scenario_file else []),
-                "--episodes", str(self.eval_episodes), "--worlds", str(EVAL_WORLDS),
-                "--out", str(RUNS_DIR / self.name / "eval.json"), "--label", self.name]
+                *self.flight, "--episodes", str(episodes), "--worlds", str(EVAL_WORLDS),
+                *(["--seed", str(seed)] if unseen else []),
+                "--out", str(RUNS_DIR / self.name / report), "--label", self.name]
 
 
 def default_runs(minutes: float = 12.0, spread_minutes: float = 5.0) -> list[Run]:
@@ -168,6 +182,11 @@ def execute(run: Run, results: Path = RESULTS_DIR) -> dict[str, Any]:
     run_logged(run.eval_command(), log, f"{run.name}: acs-eval")
     record = results / run.name
     record.mkdir(parents=True, exist_ok=True)
+    if run.unseen_episodes:
+        run_logged(run.eval_command(unseen=True), log, f"{run.name}: acs-eval, unseen layouts")
+        unseen = json.loads((out / "eval-unseen.json").read_text())
+        unseen.pop("per_episode", None)
+        write_json_atomic(record / "eval-unseen.json", unseen)
     write_bytes_atomic(record / "progress.jsonl", (out / "progress.jsonl").read_bytes())
     before_s = (json.loads((results / run.continues / "run.json").read_text())["train_wall_s"]
                 if run.continues else 0.0)
@@ -176,6 +195,9 @@ def execute(run: Run, results: Path = RESULTS_DIR) -> dict[str, Any]:
         "minutes": run.minutes, "continues": run.continues, "offset_s": before_s,
         **({"variant": run.variant, "sets": list(run.sets),
             "scenario_file": run.scenario_file} if run.variant else {}),
+        **({"eval_flight": list(run.flight)} if run.flight else {}),
+        **({"unseen_command": shlex.join(run.eval_command(unseen=True))}
+           if run.unseen_episodes else {}),
         "train_wall_s": round(before_s + train_wall_s, 1),
         "train_command": shlex.join(run.train_command()),
         "eval_command": shlex.join(run.eval_command()),

@@ -49,6 +49,8 @@ class RunRecord:
     """``eval.json`` without per-episode rows."""
     progress: list[dict[str, Any]]
     """The trainer's progress lines (empty for scripted references)."""
+    unseen: dict[str, Any] | None = None
+    """``eval-unseen.json``: the evaluation on layouts never used in training or tuning."""
 
     @property
     def key(self) -> tuple[str, int, str]:
@@ -63,8 +65,10 @@ def load_records(results: Path) -> list[RunRecord]:
         progress_path = folder / "progress.jsonl"
         progress = ([json.loads(line) for line in progress_path.read_text().splitlines()
                      if line.strip()] if progress_path.exists() else [])
+        unseen = folder / "eval-unseen.json"
         records.append(RunRecord(folder.name, json.loads((folder / "run.json").read_text()),
-                                 json.loads((folder / "eval.json").read_text()), progress))
+                                 json.loads((folder / "eval.json").read_text()), progress,
+                                 json.loads(unseen.read_text()) if unseen.exists() else None))
     return records
 
 
@@ -326,16 +330,19 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     """
     from study.ablation import VARIANTS
     from study.ablation_doc import ablation_parts
+    from study.learned import goals, group_changes
+    from study.learned_doc import is_alone, learned_parts
     from study.peers_doc import is_peer, peers_parts
 
     records = load_records(results)
-    variants = [r for r in records if r.run.get("variant")]
+    variants = [r for r in records if r.run.get("variant") and not is_alone(r)]
     builtin = [r for r in records if r.run.get("engine", "acs") == "acs"
                and not r.run.get("variant") and not r.run.get("flight") and not is_peer(r)]
     groups: dict[tuple[str, int], list[RunRecord]] = defaultdict(list)
     for record in builtin:
         groups[(record.run["scenario"], int(record.run["agents"]))].append(record)
-    parts = [intro.strip(), "## Goals", "\n".join(goal_lines(builtin))]
+    parts = [intro.strip(), *learned_parts(records, goals(), group_changes()),
+             "## Goals of Table 1", "\n".join(goal_lines(builtin))]
     for (scenario, agents), members in sorted(groups.items(),
                                               key=lambda g: (g[0][0] != "wargame", g[0])):
         learned = [r for r in members if r.progress]

@@ -1,0 +1,117 @@
+"""The section of ``docs/results.md`` on learned policies flown alone (``study.learned``).
+
+Reads the records of the learned-only runs (``run.json`` names a variant ``alone-...``); per
+group, one row per seed and the mean of the seeds with a 95 % interval over seeds, on the
+evaluation layouts and on the unseen ones, then one line per goal of ``results/learned.toml``:
+reached or not, and by how much. Nothing here trains.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+from study.learned import Goal, goal_status
+from study.results_doc import RunRecord, interval_text, seed_mean
+
+ALONE = "alone-"
+"""The variant prefix of a learned-only run."""
+HEADER = ("| group | seed | updates | steps per episode | arrivals per episode | "
+          "UAVs detected per episode | success | success, unseen layouts |\n"
+          "|---|---:|---:|---:|---:|---:|---:|---:|")
+"""Columns of the learned-only table."""
+METRICS = ("steps_per_episode", "arrivals_per_episode", "detections_per_episode")
+
+
+def is_alone(record: RunRecord) -> bool:
+    """Whether the record is a learned-only run."""
+    return str(record.run.get("variant", "")).startswith(ALONE)
+
+
+def _groups(records: list[RunRecord]) -> dict[str, list[RunRecord]]:
+    groups: dict[str, list[RunRecord]] = defaultdict(list)
+    for record in sorted(records, key=lambda r: (r.name.rsplit("-s", 1)[0], r.run["seed"])):
+        groups[record.name.rsplit("-s", 1)[0]].append(record)
+    return groups
+
+
+def _unseen(record: RunRecord) -> str:
+    return "—" if record.unseen is None else f"{record.unseen['success_rate']:.1%}"
+
+
+def _updates(record: RunRecord) -> str:
+    return str(record.progress[-1].get("updates", "—")) if record.progress else "—"
+
+
+def _row(group: str, record: RunRecord) -> str:
+    r = record.report
+    cells = [interval_text(k, r[k], r[k + "_ci95"]) for k in METRICS]
+    return (f"| `{group}` | {record.run['seed']} | {_updates(record)} | {' | '.join(cells)} | "
+            f"{r['success_rate']:.1%} | {_unseen(record)} |")
+
+
+def means(members: list[RunRecord]) -> dict[str, tuple[float, float]]:
+    """Mean over seeds and 95 % interval of the success rate and every metric."""
+    out = {k: seed_mean(members, k) for k in (*METRICS, "success_rate")}
+    unseen = [m for m in members if m.unseen is not None]
+    if len(unseen) == len(members):
+        rates = [m.unseen["success_rate"] for m in members]
+        out["unseen_success_rate"] = (sum(rates) / len(rates), 0.0)
+    return out
+
+
+def _mean_row(group: str, members: list[RunRecord]) -> str:
+    m = means(members)
+    cells = [interval_text(k, *m[k]) for k in METRICS]
+    success, half = m["success_rate"]
+    unseen = m.get("unseen_success_rate")
+    return (f"| **{group}** | mean of {len(members)} | — | {' | '.join(cells)} | "
+            f"{success:.1%} ± {half:.1%} | {'—' if unseen is None else f'{unseen[0]:.1%}'} |")
+
+
+def goal_lines(goal_list: list[Goal], groups: dict[str, list[RunRecord]]) -> list[str]:
+    """One line per goal: the best 3-seed group of its task and learner, reached or not."""
+    lines = []
+    for goal in goal_list:
+        prefix = f"{goal.task}-{goal.algo}-{ALONE}"
+        candidates = {g: ms for g, ms in groups.items() if g.startswith(prefix)}
+        if not candidates:
+            lines.append(f"- {goal.task}, {goal.algo}: **not run yet**")
+            continue
+        best = max(candidates, key=lambda g: means(candidates[g])["success_rate"][0])
+        m = {k: v[0] for k, v in means(candidates[best]).items()}
+        rival = None
+        if goal.beats:
+            rivals = [ms for g, ms in groups.items()
+                      if g.startswith(f"{goal.task}-{goal.beats}-{ALONE}")]
+            rival = max((means(ms)["success_rate"][0] for ms in rivals), default=None)
+        reached, missed = goal_status(goal, m, rival)
+        verdict = "**reached**" if reached else "**missed**: " + "; ".join(missed)
+        lines.append(f"- {goal.task}, {goal.algo} (best group `{best}`, "
+                     f"{len(candidates[best])} seeds): {m['success_rate']:.1%} success, "
+                     f"{m['steps_per_episode']:.1f} steps, "
+                     f"{m['arrivals_per_episode']:.2f} arrivals — {verdict}")
+    return lines
+
+
+def learned_parts(records: list[RunRecord], goal_list: list[Goal],
+                  changes: dict[str, str]) -> list[str]:
+    """The section: what the runs are, the goals, one table of every group."""
+    alone = [r for r in records if is_alone(r)]
+    if not alone:
+        return []
+    groups = _groups(alone)
+    rows = []
+    for group, members in groups.items():
+        rows += [_row(group, m) for m in members]
+        if len(members) > 1:
+            rows.append(_mean_row(group, members))
+    legend = [f"- `{g}`: {changes.get(ms[0].run['variant'], '')}" for g, ms in groups.items()]
+    return ["## Learned policies flown alone",
+            "Trained through the gateway, then evaluated with `acs-eval --flight actor`: the "
+            "actor's command is what flies, with no radar shield and no terminal homing, "
+            "whatever rule taught it in training. Each run is evaluated over the 1000 "
+            "evaluation episodes and over 200 episodes of layouts never used in training or "
+            "tuning (`eval-unseen.json`). Means are over seeds, with a 95 % interval over "
+            "the seeds' means.",
+            "### Goals", "\n".join(goal_lines(goal_list, groups)),
+            "### Runs", "\n".join(legend), "\n".join([HEADER, *rows])]
