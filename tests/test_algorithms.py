@@ -237,8 +237,8 @@ def test_make_learner_and_algo_checks() -> None:
     assert isinstance(make_learner(_small("mardpg"), N, D), MARDPG)
     learner = make_learner(_small("maddpg"), N, D)
     assert isinstance(learner, MADDPG) and learner.initial_state(1).size == 0
-    assert isinstance(learner.actors[0], Actor)
-    assert isinstance(make_learner(_small("mardpg"), N, D).actors[0], RecurrentActor)
+    assert isinstance(learner.actors.agent(0), Actor)
+    assert isinstance(make_learner(_small("mardpg"), N, D).actors.agent(0), RecurrentActor)
     with pytest.raises(ValueError, match="make_learner"):
         MADDPG(N, D, _small("mardpg"))
     state = torch.random.get_rng_state()

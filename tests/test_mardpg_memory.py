@@ -67,9 +67,9 @@ def test_windows_replay_what_the_actors_played(burn_in: int) -> None:
     np.testing.assert_array_equal(batch.obs[:, 1:][following], batch.next_obs[:, :-1][following])
     for i in range(N):
         played = batch.actions[:, :, i]
-        acted = _unrolled(learner.actors[i], batch.obs[:, :, i], batch.hidden[:, i])
+        acted = _unrolled(learner.actors.agent(i), batch.obs[:, :, i], batch.hidden[:, i])
         np.testing.assert_allclose(acted[batch.valid], played[batch.valid], atol=2e-5)
-        target = _unrolled(learner.target_actors[i], batch.next_obs[:, :, i],
+        target = _unrolled(learner.target_actors.agent(i), batch.next_obs[:, :, i],
                            batch.next_hidden[:, i])
         np.testing.assert_allclose(target[:, :-1][following], played[:, 1:][following],
                                    atol=2e-5)
@@ -94,7 +94,7 @@ def test_the_critics_see_every_actors_memory() -> None:
     hp = Hyperparameters.from_dict({**PROBE_HPARAMS, "algo": "mardpg"})
     learner = MARDPG(N, 3, hp)
     assert learner.critic_obs_size == 3 + hp.lstm_hidden
-    assert learner.critics[0].net[0].in_features == N * (3 + hp.lstm_hidden + 3)
+    assert learner.critics.net[0].in_features == N * (3 + hp.lstm_hidden + 3)
     batch, other = _batch(), _batch()
     other.hidden = other.hidden + np.float32(0.5)    # another memory, the same steps
     a, b = MARDPG(N, 3, hp), MARDPG(N, 3, hp)
@@ -106,7 +106,7 @@ def test_the_critics_see_every_actors_memory() -> None:
 def test_the_critics_memory_is_the_actors_output_without_gradient() -> None:
     learner = MARDPG(N, 3, Hyperparameters.from_dict({**PROBE_HPARAMS, "algo": "mardpg"}))
     obs = torch.zeros(4, N, 3)
-    memory = [torch.ones(4, 16, requires_grad=True) for _ in range(N)]
+    memory = torch.ones(N, 4, 16, requires_grad=True)
     view = learner._with_memory(obs, memory)
     assert view.shape == (4, N, 3 + 16) and not view.requires_grad
     np.testing.assert_array_equal(view[:, 1, 3:].numpy(), 1.0)
@@ -128,7 +128,7 @@ def test_a_state_saved_before_the_critics_saw_memory_restores_its_actors(
     assert "critics start afresh" in caplog.text and fresh.updates == 1
     for name, value in trained.actors.state_dict().items():
         torch.testing.assert_close(fresh.actors.state_dict()[name], value)
-    assert fresh.critics[0].net[0].in_features == N * (3 + hp.lstm_hidden + 3)
+    assert fresh.critics.net[0].in_features == N * (3 + hp.lstm_hidden + 3)
     old["actors"] = old["actors"][:1]
     with pytest.raises(ValueError, match="actors"):
         fresh.load_state_dict(old)

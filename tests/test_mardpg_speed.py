@@ -67,9 +67,10 @@ def _batches(hp: Hyperparameters, n: int) -> list[SequenceBatch]:
 
 
 def _params(learner: MARDPG) -> dict[str, torch.Tensor]:
+    state = learner.state_dict()
     return {f"{k}.{i}.{name}": t for k in ("actors", "critics", "target_actors",
                                            "target_critics")
-            for i, m in enumerate(getattr(learner, k)) for name, t in m.state_dict().items()}
+            for i, m in enumerate(state[k]) for name, t in m.items()}
 
 
 def _assert_same(old: MARDPG, new: MARDPG) -> None:
@@ -77,7 +78,7 @@ def _assert_same(old: MARDPG, new: MARDPG) -> None:
     assert a.keys() == b.keys()
     for name in a:
         torch.testing.assert_close(b[name], a[name], **TOL, msg=name)
-    for o_old, o_new in zip(old.actor_opts + old.critic_opts, new.actor_opts + new.critic_opts,
+    for o_old, o_new in zip((old.actor_opt, old.critic_opt), (new.actor_opt, new.critic_opt),
                             strict=True):
         for s_old, s_new in zip(o_old.state.values(), o_new.state.values(), strict=True):
             for key in ("exp_avg", "exp_avg_sq"):

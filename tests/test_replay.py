@@ -177,6 +177,7 @@ def test_hidden_state_resets_at_episode_ends_and_is_carried_within_one() -> None
         obs = obs.astype(np.float32)
         step, episode = np.where(done, 0, step + 1), episode + done
 
+    actors = [learner.actors.agent(i) for i in range(N)]   # each agent's own module
     for w in range(k):
         for ep in (e for e in played[w] if e):
             assert (ep[0][1] == 0).all()                       # each episode starts from zero
@@ -185,7 +186,7 @@ def test_hidden_state_resets_at_episode_ends_and_is_carried_within_one() -> None
                 assert np.abs(after[1]).sum() > 0
             seq = torch.as_tensor(np.stack([s[0] for s in ep]))      # (T, N, D)
             for i in range(N):   # one unroll from zero over the episode == step by step
-                a, state = learner.actors[i](seq[None, :, i])
+                a, state = actors[i](seq[None, :, i])
                 np.testing.assert_allclose(a[0].detach().numpy(),
                                            np.stack([s[3][i] for s in ep]), atol=1e-5)
                 np.testing.assert_allclose(state[0][0, 0].detach().numpy(), ep[-1][2][i, 0],
@@ -196,7 +197,7 @@ def test_hidden_state_resets_at_episode_ends_and_is_carried_within_one() -> None
     for j in range(64):            # the stored state lets a window reproduce its actions
         n_valid = int(batch.valid[j].sum())
         for i in range(N):
-            a, _ = learner.actors[i](torch.as_tensor(batch.obs[j : j + 1, :n_valid, i]),
-                                     unpack_state(h0[j : j + 1, i]))
+            a, _ = actors[i](torch.as_tensor(batch.obs[j : j + 1, :n_valid, i]),
+                             unpack_state(h0[j : j + 1, i]))
             np.testing.assert_allclose(a[0].detach().numpy(), batch.actions[j, :n_valid, i],
                                        atol=1e-5)

@@ -1,20 +1,33 @@
-"""What MADDPG-style learners share: centralised critics, targets, optimisers, the update loop.
+"""What MADDPG-style learners share: centralised critics, targets, optimisers, the update.
 
 :class:`ActorCriticLearner` implements the :class:`~agents.learn.learner.Learner` protocol
-up to three choices a subclass makes: its actor network (``_make_actor``), its actor state
+up to three choices a subclass makes: its actor networks (``_make_actors``), its actor state
 (``state_shape``, ``act``, ``observe``) and its replay and batches (``make_replay``,
 ``update``, ``samples_per_update``). Everything else is here once: seeded initialisation,
-the per-agent update of Algorithm 1 (:meth:`ActorCriticLearner._update_agents`), checkpoint
-state and the actor weights of the ``weights`` message.
+the update of Algorithm 1 for all agents (:meth:`ActorCriticLearner._update_agents`),
+checkpoint state and the actor weights of the ``weights`` message.
 
-One update, for every agent i in turn (Algorithm 1, lines 14-30): the critic i regresses
+One update (Algorithm 1, lines 14-30), for every agent i: the critic i regresses
 ``Q_i(x, a_1..a_N)`` onto ``y = r_i + gamma * (1 - terminated) * Q'_i(x', a'_1..a'_N)`` with
 ``a'_k = mu'_k(o'_k)`` from the target actors; then actor i ascends
 ``Q_i(x, a_1, .., mu_i(o_i), .., a_N)`` with the other agents' actions from the batch (as in
-MADDPG); after all agents, every target network is smoothed with ``tau``. One sampled batch
-serves all agents of an update (Algorithm 1 samples per agent; same expectation, less
-sampling). Terminated steps (goal reached) do not bootstrap; truncated ones (step limit) do,
-from the final observation ``x'``: running out of time is not a state of the task.
+MADDPG); then every target network is smoothed with ``tau``. One sampled batch serves all
+agents of an update (Algorithm 1 samples per agent; same expectation, less sampling).
+Terminated steps (goal reached) do not bootstrap; truncated ones (step limit) do, from the
+final observation ``x'``: running out of time is not a state of the task.
+
+The N actors and the N critics are each one batched module (:mod:`agents.learn.batched`)
+with one optimiser, so all agents' critics step at once, then all actors
+(:mod:`agents.learn.batched_updates`). That is the agent-after-agent loop's arithmetic: critic
+i's step depends on nothing of another agent's networks, actor i's on its own critic after
+its step and on the batch's actions of the others. With ``Hyperparameters.share_params`` the
+N agents share one actor and one critic (inputs ending in the agent's one-hot id), which then
+learn from every agent's samples. Everything outside (checkpoints, weights messages) keeps
+the per-agent layout: one state dict per agent's network (one in all when shared).
+
+Every tensor lives on :attr:`ActorCriticLearner.device`, the networks' device: batches are
+moved there when an update starts (:meth:`ActorCriticLearner._tensor`) and the losses come
+back in one transfer at its end.
 
 Actions enter the critic canonical (direction scaled to unit norm, ``agents.learn.action_map``):
 the actions a trainer rebuilds from applied commands are canonical, and the actor's are made
@@ -32,20 +45,22 @@ import torch
 from torch import nn
 
 from agents.learn.action_map import ACTION_SIZE, canonical
+from agents.learn.batched import Batched, BatchedCritic
+from agents.learn.batched_updates import actor_step, critic_step
 from agents.learn.hparams import Hyperparameters
 from agents.learn.learner import ActorState
-from agents.learn.networks import Critic
-from agents.learn.updates import (
-    CloningTerm,
-    actor_update,
-    critic_update,
-    soft_update,
-    td_target,
-)
+from agents.learn.optim_state import join_state, split_state
+from agents.learn.updates import CloningTerm, soft_update, td_target
+
+NETWORKS = ("actors", "critics", "target_actors", "target_critics")
+"""The batched networks of a learner, as its state dict names them."""
+OPTIMISERS = ("actor_opts", "critic_opts")
+"""Its optimisers, as its state dict names them (one state per agent's network)."""
 
 
 class ActorCriticLearner:
-    """N actors and N centralised critics with target copies and Adam optimisers."""
+    """N actors and N centralised critics (or one of each, shared) with target copies and
+    Adam optimisers, each set batched into one module."""
 
     algo = ""
     """The ``Hyperparameters.algo`` this learner implements (its registry name)."""
@@ -60,24 +75,31 @@ class ActorCriticLearner:
         self.n_agents, self.obs_size, self.hparams = n_agents, obs_size, hparams
         self.action_size = ACTION_SIZE
         self.device = torch.device(device)
+        """Where every network, optimiser state and update tensor lives."""
+        self.groups = 1 if hparams.share_params else n_agents
+        """Networks per role: N, or 1 shared by all agents (``share_params``)."""
+        shared = hparams.share_params
+        self.actors: Batched = self._make_actors(self.groups, shared)
+        self.critics = BatchedCritic(self.groups, n_agents, self.critic_obs_size, ACTION_SIZE,
+                                     hparams.hidden, shared)
         with torch.random.fork_rng(devices=[]):   # seeded init, global torch RNG untouched
-            torch.manual_seed(hparams.seed)
-            self.actors = nn.ModuleList(self._make_actor() for _ in range(n_agents))
-            self.critics = nn.ModuleList(
-                Critic(n_agents, self.critic_obs_size, ACTION_SIZE, hparams.hidden)
-                for _ in range(n_agents))
+            torch.manual_seed(hparams.seed)      # the per-agent networks' init, in order
+            fresh = {key: [getattr(self, key).fresh().state_dict() for _ in range(self.groups)]
+                     for key in ("actors", "critics")}
+        for key, states in fresh.items():
+            getattr(self, key).load_agents(states)
         self.actors.to(self.device)
         self.critics.to(self.device)
         self.target_actors = copy.deepcopy(self.actors).requires_grad_(False)
         self.target_critics = copy.deepcopy(self.critics).requires_grad_(False)
-        self.actor_opts = [torch.optim.Adam(a.parameters(), lr=hparams.lr_actor)
-                           for a in self.actors]
-        self.critic_opts = [torch.optim.Adam(c.parameters(), lr=hparams.lr_critic)
-                            for c in self.critics]
+        self.actor_opt = _adam(hparams.lr_actor)(list(self.actors.parameters()))
+        self.critic_opt = _adam(hparams.lr_critic)(list(self.critics.parameters()))
         self.updates = 0
         """Updates done so far (each: all critics, all actors, target smoothing)."""
 
-    def _make_actor(self) -> nn.Module:
+    def _make_actors(self, groups: int, shared: bool) -> Batched:
+        """The batched actors: ``groups`` networks, inputs ending in the agent id if
+        ``shared``; parameters are filled in afterwards."""
         raise NotImplementedError
 
     @property
@@ -121,76 +143,80 @@ class ActorCriticLearner:
     def _update_agents(self, obs: torch.Tensor, actions: torch.Tensor, rewards: torch.Tensor,
                        next_obs: torch.Tensor, terminated: torch.Tensor,
                        next_actions: torch.Tensor, mask: torch.Tensor | None,
-                       policy_pre: Callable[[int], torch.Tensor],
+                       policy_pre: torch.Tensor,
                        demo: torch.Tensor | None = None) -> dict[str, float]:
-        """Algorithm 1, lines 14-30, on M flattened samples; ``policy_pre(i)`` -> (M, A).
+        """Algorithm 1, lines 14-30, for all agents on M flattened samples.
 
         ``obs`` and ``next_obs`` (M, N, :attr:`critic_obs_size`) are what the critics see of
-        x and x' (the observations, for a recurrent learner with the actors' memory).
+        x and x' (the observations, for a recurrent learner with the actors' memory);
+        ``next_actions`` (M, N, A) the target actors' canonical actions at x';
+        ``policy_pre`` (N, M, A) each actor's pre-tanh output at x, with gradient.
 
         ``demo`` (M,) flags demonstration samples; with ``bc_weight`` > 0 each actor's loss
         gets the behaviour-cloning term on them (:func:`~agents.learn.updates.cloning_loss`).
         Returns ``critic_loss``/``actor_loss`` (mean over agents) and per agent
         (``critic_loss_0``, ...).
         """
-        hp, losses = self.hparams, {}
+        hp = self.hparams
         actions = canonical(actions)
         cloning = (CloningTerm(demo, hp.bc_weight, hp.bc_q_filter)
                    if hp.bc_weight > 0 and demo is not None else None)
-        for i in range(self.n_agents):
-            with torch.no_grad():
-                next_q = self.target_critics[i](next_obs, next_actions)
-            target = td_target(rewards[:, i], terminated, next_q, hp.gamma)
-            losses[f"critic_loss_{i}"] = critic_update(
-                self.critics[i], self.critic_opts[i], obs, actions, target, mask, hp.grad_clip)
-            losses[f"actor_loss_{i}"] = actor_update(
-                self.critics[i], self.actor_opts[i], obs, actions, i, policy_pre(i), mask,
-                hp.action_reg, hp.grad_clip, cloning)
-        for nets, targets in ((self.actors, self.target_actors),
-                              (self.critics, self.target_critics)):
-            for net, tgt in zip(nets, targets, strict=True):
-                soft_update(tgt, net, hp.tau)
+        with torch.no_grad():
+            next_q = self.target_critics(next_obs, next_actions)          # (N, M)
+        target = td_target(rewards.T, terminated, next_q, hp.gamma)
+        critic_losses = critic_step(self.critics, self.critic_opt, obs, actions, target, mask,
+                                    hp.grad_clip)
+        actor_losses = actor_step(self.critics, self.actors, self.actor_opt, obs, actions,
+                                  policy_pre, mask, hp.action_reg, hp.grad_clip, cloning)
+        soft_update(self.target_actors, self.actors, hp.tau)
+        soft_update(self.target_critics, self.critics, hp.tau)
         self.updates += 1
-        for kind in ("critic_loss", "actor_loss"):
-            losses[kind] = float(np.mean([losses[f"{kind}_{i}"] for i in range(self.n_agents)]))
+        critic, actor = torch.stack([critic_losses, actor_losses]).tolist()   # one transfer
+        losses = {}
+        for i in range(self.n_agents):
+            losses[f"critic_loss_{i}"], losses[f"actor_loss_{i}"] = critic[i], actor[i]
+        losses["critic_loss"], losses["actor_loss"] = float(np.mean(critic)), float(np.mean(actor))
         return losses
 
     # ---- checkpoint state and actor weights --------------------------------------------
 
     def state_dict(self) -> dict[str, Any]:
-        """Weights, target weights, optimiser states and the update count (for resuming)."""
-        return {
-            "actors": [m.state_dict() for m in self.actors],
-            "critics": [m.state_dict() for m in self.critics],
-            "target_actors": [m.state_dict() for m in self.target_actors],
-            "target_critics": [m.state_dict() for m in self.target_critics],
-            "actor_opts": [o.state_dict() for o in self.actor_opts],
-            "critic_opts": [o.state_dict() for o in self.critic_opts],
-            "updates": self.updates,
-        }
+        """Weights, target weights, optimiser states and the update count (for resuming),
+        one entry per agent's network (one in all when shared), as each agent's own modules
+        and optimisers would hold them."""
+        modules = {key: [getattr(self, key).agent(g) for g in range(self.groups)]
+                   for key in NETWORKS}
+        state: dict[str, Any] = {key: [m.state_dict() for m in modules[key]]
+                                 for key in NETWORKS}
+        for key, opt, net, lr in (("actor_opts", self.actor_opt, "actors", self.hparams.lr_actor),
+                                  ("critic_opts", self.critic_opt, "critics",
+                                   self.hparams.lr_critic)):
+            state[key] = split_state(opt.state_dict(), modules[net], _adam(lr))
+        state["updates"] = self.updates
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`state_dict`'s output; raises ``ValueError`` if it does not fit."""
+        """Restore :meth:`state_dict`'s output (per-agent entries, stacked into the batched
+        networks); raises ``ValueError`` if it does not fit."""
         try:
-            for key in ("actors", "critics", "target_actors", "target_critics"):
-                modules = getattr(self, key)
-                if len(state[key]) != len(modules):
-                    raise ValueError(f"{key}: {len(state[key])} entries for "
-                                     f"{len(modules)} agents")
-                for module, sd in zip(modules, state[key], strict=True):
-                    module.load_state_dict(sd)
-            for key in ("actor_opts", "critic_opts"):
-                for opt, sd in zip(getattr(self, key), state[key], strict=True):
-                    opt.load_state_dict(sd)
+            for key in (*NETWORKS, *OPTIMISERS):
+                if len(state[key]) != self.groups:
+                    raise ValueError(f"{key}: {len(state[key])} entries for {self.groups} "
+                                     f"network(s)")
+            for key in NETWORKS:
+                getattr(self, key).load_agents(state[key])
+            self.actor_opt.load_state_dict(join_state(state["actor_opts"]))
+            self.critic_opt.load_state_dict(join_state(state["critic_opts"]))
             self.updates = int(state["updates"])
         except (KeyError, RuntimeError, TypeError) as e:
             raise ValueError(f"learner state does not fit this {type(self).__name__}: {e}") from e
 
     def actor_arrays(self) -> dict[str, np.ndarray]:
-        """Every actor's parameters as float32 numpy arrays named ``<agent>.<parameter>``."""
-        return {f"{i}.{name}": t.detach().cpu().numpy().astype(np.float32)
-                for i, actor in enumerate(self.actors)
-                for name, t in actor.state_dict().items()}
+        """Every actor's parameters as float32 numpy arrays named ``<agent>.<parameter>``
+        (``0.<parameter>`` alone when the agents share one actor)."""
+        weights = self.actors.state_dict()
+        return {f"{g}.{name}": t[g].numpy(force=True).astype(np.float32)
+                for g in range(self.groups) for name, t in weights.items()}
 
     def load_actor_arrays(self, arrays: dict[str, np.ndarray]) -> None:
         """Copy :meth:`actor_arrays` output into the actors; ``ValueError`` if unfit."""
@@ -199,10 +225,15 @@ class ActorCriticLearner:
             missing, extra = sorted(expected - set(arrays)), sorted(set(arrays) - expected)
             raise ValueError(f"weights do not fit the actors: missing {missing[:3]}, "
                              f"unexpected {extra[:3]}")
-        for i, actor in enumerate(self.actors):
-            state = {name: torch.from_numpy(np.array(arrays[f"{i}.{name}"]))
-                     for name in actor.state_dict()}
-            try:
-                actor.load_state_dict(state)
-            except RuntimeError as e:
-                raise ValueError(f"weights of agent {i} do not fit: {e}") from e
+        names = list(self.actors.state_dict())
+        try:
+            self.actors.load_agents([
+                {name: torch.from_numpy(np.array(arrays[f"{g}.{name}"])) for name in names}
+                for g in range(self.groups)])
+        except ValueError as e:
+            raise ValueError(f"weights do not fit the actors: {e}") from e
+
+
+def _adam(lr: float) -> Callable[[list[nn.Parameter]], torch.optim.Optimizer]:
+    """The optimiser of every network: Adam with learning rate ``lr``."""
+    return lambda params: torch.optim.Adam(params, lr=lr)

@@ -36,6 +36,7 @@ missing, truncated or corrupt, of another format or version, or does not fit its
 from __future__ import annotations
 
 import contextlib
+import copy
 import hashlib
 import io
 import json
@@ -153,7 +154,7 @@ def save_checkpoint(path: str | os.PathLike[str], learner: Learner,
     except (TypeError, ValueError) as e:
         raise ValueError(f"checkpoint meta must be JSON-serialisable: {e}") from e
     buffer = io.BytesIO()
-    torch.save({**header, "learner": learner.state_dict()}, buffer)
+    torch.save({**header, "learner": _on_host(learner.state_dict())}, buffer)
     weights = buffer.getvalue()
     path.parent.mkdir(parents=True, exist_ok=True)
     sidecar = {**header, "weights": path.name, "sha256": hashlib.sha256(weights).hexdigest()}
@@ -162,6 +163,21 @@ def save_checkpoint(path: str | os.PathLike[str], learner: Learner,
     write_bytes_atomic(path, weights)
     replace_atomic(staged, sidecar_path(path))
     return path
+
+
+def _on_host(value: Any) -> Any:
+    """``value`` (nested dicts and lists) with every tensor in host memory, so a checkpoint
+    of a learner trained on a GPU loads anywhere (tensors already there are kept as is)."""
+    if isinstance(value, torch.Tensor):
+        return value.to("cpu")
+    if isinstance(value, dict):
+        out = copy.copy(value)   # its type and attributes (a state dict's _metadata) kept
+        for key, item in value.items():
+            out[key] = _on_host(item)
+        return out
+    if isinstance(value, list):
+        return [_on_host(v) for v in value]
+    return value
 
 
 def _recorded_digest(side: Path) -> str | None:

@@ -10,10 +10,11 @@ with :meth:`Hyperparameters.to_dict`. ``algo`` must name a learner of
 
 How a policy flies (its decision interval, the radar shield, terminal homing) is not here:
 it is :class:`~agents.learn.flight.FlightOptions`, stored beside these in checkpoints. The
-options for learning from the radar-aware planner's demonstrations (:data:`OPTIONAL_FIELDS`,
-docs/training.md) are written by ``to_dict`` only when they differ from their defaults, so
-the checkpoints, weights messages and ``hparams.json`` of runs that do not use them stay byte
-for byte what they were; ``from_dict`` fills in a missing one with its default.
+options for learning from the radar-aware planner's demonstrations and parameter sharing
+(:data:`OPTIONAL_FIELDS`, docs/training.md) are written by ``to_dict`` only when they differ
+from their defaults, so the checkpoints, weights messages and ``hparams.json`` of runs that
+do not use them stay byte for byte what they were; ``from_dict`` fills in a missing one with
+its default.
 """
 
 from __future__ import annotations
@@ -96,6 +97,13 @@ class Hyperparameters:
     bc_q_filter: bool = False
     """Keep the behaviour-cloning term only on demonstration samples where the critic values
     the demonstrated action above the actor's (the Q-filter of Nair et al. 2018)."""
+    share_params: bool = False
+    """One actor and one critic shared by all N agents (homogeneous UAVs) instead of one of
+    each per agent: each agent's input ends in its one-hot id (the actor's observation, the
+    critic's joint input), and every update trains the shared networks on all N agents'
+    samples, N times the data of one agent's network, on the mean of their losses. Each
+    agent still has its own LSTM state (``mardpg``). Off: one network per agent, as in the
+    paper."""
 
     def __post_init__(self) -> None:
         check_algo(self.algo)
@@ -155,7 +163,7 @@ class Hyperparameters:
         return cls(**clean)
 
 
-OPTIONAL_FIELDS = ("demo_worlds", "bc_weight", "bc_q_filter")
+OPTIONAL_FIELDS = ("demo_worlds", "bc_weight", "bc_q_filter", "share_params")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Hyperparameters)}
 

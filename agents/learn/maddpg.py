@@ -1,7 +1,9 @@
 """MADDPG (paper, IV-D): feed-forward actors, centralised critics, Gaussian exploration.
 
 :class:`MADDPG` is the :class:`~agents.learn.base.ActorCriticLearner` with one
-:class:`~agents.learn.networks.Actor` per agent: it has no actor state (the empty state of
+:class:`~agents.learn.networks.Actor` per agent (batched:
+:class:`~agents.learn.batched.BatchedActor`; one shared by all with ``share_params``): it
+has no actor state (the empty state of
 :mod:`agents.learn.learner` passes through ``act`` untouched), learns from single
 transitions of a :class:`~agents.learn.replay.ReplayBuffer`, and ``act`` takes observations
 with any leading batch shape. Registered as ``maddpg`` in :mod:`agents.learn.registry`.
@@ -11,13 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from torch import nn
 
 from agents.learn.action_map import ACTION_SIZE, canonical
 from agents.learn.base import ActorCriticLearner
+from agents.learn.batched import BatchedActor
 from agents.learn.hparams import Hyperparameters
 from agents.learn.learner import ActorState
-from agents.learn.networks import Actor
 from agents.learn.replay import ReplayBuffer, TransitionBatch
 from agents.learn.updates import add_noise
 
@@ -27,8 +28,9 @@ class MADDPG(ActorCriticLearner):
 
     algo = "maddpg"
 
-    def _make_actor(self) -> nn.Module:
-        return Actor(self.obs_size, ACTION_SIZE, self.hparams.hidden)
+    def _make_actors(self, groups: int, shared: bool) -> BatchedActor:
+        return BatchedActor(groups, self.n_agents, self.obs_size, ACTION_SIZE,
+                            self.hparams.hidden, shared)
 
     @property
     def samples_per_update(self) -> int:
@@ -46,10 +48,9 @@ class MADDPG(ActorCriticLearner):
         """
         obs = np.asarray(obs, np.float32)
         self._check_obs(obs)
-        x = self._tensor(obs)
-        actions = torch.stack([actor(x[..., i, :]) for i, actor in enumerate(self.actors)],
-                              dim=-2)
-        return add_noise(actions.cpu().numpy(), noise_std, rng), state
+        x = self._tensor(obs).movedim(-2, 0)                  # (N, ..., D)
+        actions = self.actors(x).movedim(0, -2)
+        return add_noise(actions.numpy(force=True), noise_std, rng), state
 
     def observe(self, obs: np.ndarray, state: ActorState) -> ActorState:
         """``state`` unchanged: seeing observations changes nothing in a feed-forward actor."""
@@ -64,12 +65,11 @@ class MADDPG(ActorCriticLearner):
         agent, ``critic_loss_0``...)."""
         obs, next_obs = self._tensor(batch.obs), self._tensor(batch.next_obs)
         with torch.no_grad():
-            next_actions = canonical(torch.stack(
-                [a(next_obs[:, i]) for i, a in enumerate(self.target_actors)], dim=1))
+            next_actions = canonical(self.target_actors(next_obs.transpose(0, 1)))
         return self._update_agents(
             obs, self._tensor(batch.actions), self._tensor(batch.rewards), next_obs,
-            self._tensor(batch.terminated), next_actions, None,
-            lambda i: self.actors[i].preactivation(obs[:, i]),
+            self._tensor(batch.terminated), next_actions.transpose(0, 1), None,
+            self.actors.preactivation(obs.transpose(0, 1)),
             None if batch.demo is None else self._tensor(batch.demo))
 
 

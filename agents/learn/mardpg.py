@@ -1,7 +1,9 @@
 """fast-MARDPG (paper, IV-E, Algorithm 1): LSTM actors, MADDPG's critics, online updates.
 
 :class:`MARDPG` is the :class:`~agents.learn.base.ActorCriticLearner` with one
-:class:`~agents.learn.networks.RecurrentActor` per agent. Its actor state is the LSTM state
+:class:`~agents.learn.networks.RecurrentActor` per agent (batched:
+:class:`~agents.learn.batched.BatchedRecurrentActor`; one shared by all with
+``share_params``, each agent still with its own LSTM state). Its actor state is the LSTM state
 of every world and agent, ``(K, N, 2, H)`` (h then c): ``act`` steps it once per tick, and
 it learns from windows of a :class:`~agents.learn.replay.SequenceReplay` that stores the
 states around each step (see :mod:`agents.learn.replay` for how stored states and windows
@@ -19,13 +21,12 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
 
 from agents.learn.action_map import ACTION_SIZE, canonical
 from agents.learn.base import ActorCriticLearner
+from agents.learn.batched import BatchedRecurrentActor, pack_states, unpack_states
 from agents.learn.hparams import Hyperparameters
 from agents.learn.learner import ActorState
-from agents.learn.networks import RecurrentActor, pack_state, unpack_state
 from agents.learn.replay import SequenceBatch, SequenceReplay
 from agents.learn.updates import add_noise
 
@@ -47,9 +48,10 @@ class MARDPG(ActorCriticLearner):
         """Per agent, the critics see the observation and the actor's LSTM output: D + H."""
         return self.obs_size + self.hparams.lstm_hidden
 
-    def _make_actor(self) -> nn.Module:
+    def _make_actors(self, groups: int, shared: bool) -> BatchedRecurrentActor:
         hp = self.hparams
-        return RecurrentActor(self.obs_size, ACTION_SIZE, hp.hidden, hp.lstm_hidden)
+        return BatchedRecurrentActor(groups, self.n_agents, self.obs_size, ACTION_SIZE,
+                                     hp.hidden, hp.lstm_hidden, shared)
 
     @property
     def samples_per_update(self) -> int:
@@ -68,14 +70,11 @@ class MARDPG(ActorCriticLearner):
         if obs.ndim != 3 or np.shape(state) != (obs.shape[0], self.n_agents, *self.state_shape):
             raise ValueError(f"need (K, N, D) obs and matching (K, N, 2, H) hidden state, "
                              f"got {obs.shape} and {np.shape(state)}")
-        x, h = self._tensor(obs), self._tensor(state)
-        actions, states = [], []
-        for i, actor in enumerate(self.actors):
-            a, lstm_state = actor(x[:, i : i + 1], unpack_state(h[:, i]))
-            actions.append(a[:, 0])
-            states.append(pack_state(lstm_state))
-        new_state = torch.stack(states, dim=1).cpu().numpy()
-        return add_noise(torch.stack(actions, dim=1).cpu().numpy(), noise_std, rng), new_state
+        x = self._tensor(obs).transpose(0, 1).unsqueeze(1)     # (N, T = 1, K, D)
+        actions, lstm_state = self.actors(x, unpack_states(self._tensor(state)))
+        new_state = pack_states(lstm_state).numpy(force=True)
+        return add_noise(actions[:, 0].transpose(0, 1).numpy(force=True), noise_std,
+                         rng), new_state
 
     def observe(self, obs: np.ndarray, state: ActorState) -> ActorState:
         """The LSTM states after the actors see ``obs`` (:meth:`act` without noise)."""
@@ -93,7 +92,8 @@ class MARDPG(ActorCriticLearner):
         if _critics_without_memory(state, self.n_agents, self.obs_size):
             log.warning("fast-MARDPG state from before the critics saw the actors' memory: "
                         "actors restored, critics start afresh")
-            state = {**state, **{key: [m.state_dict() for m in getattr(self, key)]
+            fresh = self.state_dict()
+            state = {**state, **{key: fresh[key]
                                  for key in ("critics", "target_critics", "critic_opts")}}
         super().load_state_dict(state)
 
@@ -119,12 +119,7 @@ class MARDPG(ActorCriticLearner):
         mask = None if weights is None else self._tensor(weights)
         memory, next_memory = self.memories(batch, window, step)
         with torch.no_grad():
-            next_actions = canonical(torch.tanh(torch.stack(
-                [a.head(m) for a, m in zip(self.target_actors, next_memory, strict=True)],
-                dim=1)))   # (M, N, A)
-
-        def policy_pre(i: int) -> torch.Tensor:
-            return self.actors[i].head(memory[i])
+            next_actions = canonical(torch.tanh(self.target_actors.head(next_memory)))
 
         def rows(array: np.ndarray) -> torch.Tensor:
             return self._tensor(array)[window, step]
@@ -132,29 +127,31 @@ class MARDPG(ActorCriticLearner):
         return self._update_agents(
             self._with_memory(rows(batch.obs), memory), rows(batch.actions),
             rows(batch.rewards), self._with_memory(rows(batch.next_obs), next_memory),
-            rows(batch.terminated), next_actions, mask, policy_pre)
+            rows(batch.terminated), next_actions.transpose(0, 1), mask,
+            self.actors.head(memory))
 
     def memories(self, batch: SequenceBatch, window: torch.Tensor,
-                 step: torch.Tensor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
-        """Per agent, the (M, H) LSTM outputs at the M (``window``, ``step``) positions: the
-        actors' over the windows' observations x from the stored states h (with gradient),
-        and the target actors' over the next observations x' from the stored h' (without)."""
-        def unrolled(actors: nn.ModuleList, obs: np.ndarray,
-                     state: np.ndarray) -> list[torch.Tensor]:
-            x, h = self._tensor(obs), self._tensor(state)
-            return [a.features(x[:, :, i], unpack_state(h[:, i]))[0][window, step]
-                    for i, a in enumerate(actors)]
+                 step: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Every agent's (N, M, H) LSTM outputs at the M (``window``, ``step``) positions:
+        the actors' over the windows' observations x from the stored states h (with
+        gradient), and the target actors' over the next observations x' from the stored h'
+        (without)."""
+        def unrolled(actors: BatchedRecurrentActor, obs: np.ndarray,
+                     state: np.ndarray) -> torch.Tensor:
+            x = self._tensor(obs).permute(2, 1, 0, 3)                 # (N, W, B, D)
+            features, _ = actors.features(x, unpack_states(self._tensor(state)))
+            return features[:, step, window]
 
         with torch.no_grad():
             targets = unrolled(self.target_actors, batch.next_obs, batch.next_hidden)
         return unrolled(self.actors, batch.obs, batch.hidden), targets
 
     @staticmethod
-    def _with_memory(obs: torch.Tensor, memory: list[torch.Tensor]) -> torch.Tensor:
-        """(M, N, D) observations and N (M, H) LSTM outputs -> the critics' (M, N, D + H)
+    def _with_memory(obs: torch.Tensor, memory: torch.Tensor) -> torch.Tensor:
+        """(M, N, D) observations and the (N, M, H) LSTM outputs -> the critics' (M, N, D + H)
         view of them; the outputs enter without gradient (the actor learns through its
         action, Algorithm 1 line 24)."""
-        return torch.cat([obs, torch.stack(memory, dim=1).detach()], dim=-1)
+        return torch.cat([obs, memory.transpose(0, 1).detach()], dim=-1)
 
 
 def _critics_without_memory(state: dict[str, Any], n_agents: int, obs_size: int) -> bool:

@@ -5,6 +5,9 @@
   and tanh output; it sees one observation per step and carries ``(h, c)``.
 - :class:`Critic`: the centralised critic of one agent, Q(all observations, all actions).
 
+These are one agent's networks; learners run all N agents' at once as the batched modules of
+:mod:`agents.learn.batched`, which keep these modules' parameter names and initialisation.
+
 Recurrent states have two forms. Inside torch they are what ``nn.LSTM`` takes, a pair
 ``(h, c)`` of ``(1, B, H)`` tensors. Outside (acting loops, replay buffers, checkpoints) one
 agent's state is a single ``(B, 2, H)`` array, h then c: :func:`pack_state` and
@@ -114,15 +117,20 @@ class RecurrentActor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Centralised Q of one agent: (all N observations, all N actions) -> 64 -> 64 -> Q."""
+    """Centralised Q of one agent: (all N observations, all N actions) -> 64 -> 64 -> Q.
+
+    ``extra_inputs`` widens the first layer for features a caller appends to the joint
+    input (a shared critic's one-hot agent id, :mod:`agents.learn.batched`); ``forward``
+    takes none.
+    """
 
     def __init__(self, n_agents: int, obs_size: int, action_size: int = ACTION_SIZE,
-                 hidden: int = 64) -> None:
+                 hidden: int = 64, extra_inputs: int = 0) -> None:
         super().__init__()
         self.n_agents = n_agents
         self.obs_size = obs_size
         self.action_size = action_size
-        self.net = _mlp(n_agents * (obs_size + action_size), hidden, 1)
+        self.net = _mlp(n_agents * (obs_size + action_size) + extra_inputs, hidden, 1)
 
     def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """(B, N, D) observations and (B, N, A) actions -> (B,) values."""
