@@ -18,6 +18,7 @@ so the update-to-tick ratio of the hyperparameters holds where updates are slowe
 (``--no-pace`` lets the agent run free; the trainer then drops the updates it cannot do).
 ``--set KEY=VALUE`` sets a hyperparameter or a flight option the policy trains with
 (``action_repeat``, ``shield_margin_m``, ``homing_m``, ...: docs/training.md).
+``--device cuda`` (or ``auto``) runs the trainer's learner on the GPU (``acs-trainer``).
 
 ``OUT`` (default ``runs/<scenario>-<algo>-<agents>a-s<seed>``) receives ``policy.pt`` (and its
 ``policy.pt.json`` sidecar), ``command.txt`` (the exact command line), ``hparams.json`` (and
@@ -45,7 +46,14 @@ from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from agents.learn.checkpoint import sidecar_path
 from agents.learn.overrides import RunSettings, parse_sets, resolve
 from agents.learn.registry import DEFAULT_ALGO, learner_names
-from launch.cli import add_out, command_parser, non_negative_int, positive_float, positive_int
+from launch.cli import (
+    add_device,
+    add_out,
+    command_parser,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from launch.output import say
 from launch.stack import AGENT, TRAINER, ServerSpec, Stack
 from launch.watch import ChildExit, first_exit
@@ -82,6 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "fast as the server steps; the trainer then drops owed updates)")
     p.add_argument("--bar", action=argparse.BooleanOptionalAction, default=True,
                    help="show a progress bar (--no-bar: a line per checkpoint instead)")
+    add_device(p)   # the trainer's
     add_zenoh_arguments(p)   # given to every child process
     return p
 
@@ -101,6 +110,8 @@ def trainer_arguments(args: argparse.Namespace, out: Path, settings: RunSettings
                str(args.publish_every), "--checkpoint-every", f"{args.checkpoint_every:g}",
                "--scenario-source", args.scenario, "--minutes", f"{args.minutes:g}",
                "--pace" if args.pace else "--no-pace"]
+    if args.device != "cpu":   # the default's command line stays what it was
+        trainer += ["--device", args.device]
     values = {**settings.hparams.to_dict(), **settings.flight.to_dict()}
     trainer += [x for key, value in values.items()
                 for x in ("--set", f"{key}={json.dumps(value)}") if key != "algo"]

@@ -29,6 +29,10 @@ runs on ``ticks`` over the number of sims (each agent's own acting steps).
 ``ACS_TRAIN_SET`` (environment; ``KEY=VALUE`` items separated by commas or spaces) adds
 ``--set`` overrides before the command line's, for launchers such as compose.yaml.
 
+``--device cuda`` (or ``auto``: CUDA where torch sees it) puts the learner on the GPU: its
+networks, optimiser states, every sampled batch and the updates; the replay buffer stays in
+host memory, and the weights it publishes and checkpoints are CPU arrays.
+
 ``--resume CKPT`` continues a run: weights, targets, optimisers, update count and counters
 (ticks for the noise schedule, episodes, weights version). The replay buffer is not saved:
 a resumed run refills it (``warmup_steps`` again) before it updates.
@@ -68,6 +72,7 @@ from agents.learn.checkpoint import (
     meta_from_info,
     save_checkpoint,
 )
+from agents.learn.device import pick_device
 from agents.learn.flight import FlightOptions
 from agents.learn.hparams import Hyperparameters
 from agents.learn.learner import Learner
@@ -80,6 +85,7 @@ from launch.cli import (
     SIM_ENV,
     add_connect_timeout,
     add_connection,
+    add_device,
     add_idle_timeout,
     add_log_level,
     add_out,
@@ -326,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pace", action=argparse.BooleanOptionalAction, default=False,
                    help="ask the training agent to pace acting to the updates")
     p.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
+    add_device(p)
     add_log_level(p)
     return p
 
@@ -333,16 +340,18 @@ def build_parser() -> argparse.ArgumentParser:
 def build_learner(args: argparse.Namespace, client: Client
                   ) -> tuple[Learner, FlightOptions, dict[str, Any]]:
     """A fresh learner, or the resumed one and its counters, with the flight options it
-    trains with; raises on unfit input."""
+    trains with, on the ``--device`` asked for; raises on unfit input."""
     info = client.info.engine
+    device = pick_device(args.device)
+    log.info("learner on %s", device)
     overrides = parse_sets([*env_sets(), *args.set])
     if args.resume is None:
         hp, flight = resolve(args.algo, overrides)
-        return make_learner(hp, info.n_agents, info.obs_size), flight, {}
+        return make_learner(hp, info.n_agents, info.obs_size, device), flight, {}
     ckpt = load_checkpoint(args.resume)
     check_compatible(ckpt.meta, info)
     hp, flight = resolve(args.algo, overrides, ckpt.hparams.to_dict(), ckpt.flight.to_dict())
-    learner = make_learner(hp, info.n_agents, info.obs_size)
+    learner = make_learner(hp, info.n_agents, info.obs_size, device)
     learner.load_state_dict(ckpt.learner.state_dict())
     counters = {k: ckpt.meta[k] for k in COUNTERS if k in ckpt.meta}
     log.info("resuming %s at update %d", args.resume, learner.updates)

@@ -12,7 +12,8 @@ parser with :func:`command_parser` and takes its shared flags from here:
   start for its server to answer;
 - ``--out PATH`` (:func:`add_out`): where the command writes what it makes (a report, a
   recording, a run folder);
-- ``--log-level`` (:func:`add_log_level`).
+- ``--log-level`` (:func:`add_log_level`);
+- ``--device`` (:func:`add_device`): where a learner's networks and updates run.
 
 Numbers are checked by the argparse types :func:`positive_int`, :func:`non_negative_int`,
 :func:`positive_float`, :func:`non_negative_float` and :func:`port`, so a bad value is an
@@ -39,6 +40,8 @@ LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
 """What ``--log-level`` takes."""
 CONNECT_TIMEOUT_S = 30.0
 """Default of ``--connect-timeout``: how long a client waits for its server at start."""
+DEVICES = ("auto", "cpu", "cuda")
+"""What ``--device`` takes: ``auto`` is CUDA where torch sees a CUDA device, else the CPU."""
 
 _ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
 
@@ -120,6 +123,15 @@ def add_out(parser: argparse.ArgumentParser, what: str, default: Path | None = N
     """``--out PATH``: where the command writes ``what``."""
     parser.add_argument("--out", type=Path, default=default, metavar="PATH",
                         help=f"where to write {what}")
+
+
+def add_device(parser: argparse.ArgumentParser, default: str = "cpu") -> None:
+    """``--device``: where the learner's networks, batches and updates live (one of
+    :data:`DEVICES`; ``agents.learn.device.pick_device`` resolves it)."""
+    parser.add_argument("--device", default=default, choices=DEVICES,
+                        help="where the learner's networks, its sampled batches and its "
+                        "updates live: cpu, cuda, or auto (cuda where torch sees a CUDA "
+                        "device, else cpu)")
 
 
 def add_log_level(parser: argparse.ArgumentParser, default: str = "INFO") -> None:
