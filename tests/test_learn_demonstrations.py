@@ -30,7 +30,7 @@ def test_new_options_default_off_and_are_left_out_of_the_dict_until_set() -> Non
     assert (hp.demo_worlds, hp.bc_weight, hp.bc_q_filter) == (0, 0.0, False)
     assert not set(OPTIONAL_FIELDS) & set(hp.to_dict())
     hp = Hyperparameters.from_dict({"demo_worlds": 2, "bc_weight": 2, "bc_q_filter": True})
-    assert {k: hp.to_dict()[k] for k in OPTIONAL_FIELDS} == {
+    assert {k: v for k, v in hp.to_dict().items() if k in OPTIONAL_FIELDS} == {
         "demo_worlds": 2, "bc_weight": 2.0, "bc_q_filter": True}
     assert Hyperparameters.from_dict(hp.to_dict()) == hp
     flight = FlightOptions.from_dict({"action_repeat": 4, "shield_margin_m": 250,
