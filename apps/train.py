@@ -44,6 +44,7 @@ from tqdm import tqdm
 from acs_bridge.wake_queue import WakeQueue
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from agents.learn.checkpoint import sidecar_path
+from agents.learn.device import pick_device
 from agents.learn.overrides import RunSettings, parse_sets, resolve
 from agents.learn.registry import DEFAULT_ALGO, learner_names
 from launch.cli import (
@@ -245,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         settings = resolve_settings(args)
+        pick_device(args.device)   # refused before any process starts
     except (OSError, ValueError, KeyError) as exc:
         print(f"acs-train: error: {exc}", file=sys.stderr)
         return 2
