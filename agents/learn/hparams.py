@@ -10,10 +10,11 @@ with :meth:`Hyperparameters.to_dict`. ``algo`` must name a learner of
 
 How a policy flies (its decision interval, the radar shield, terminal homing) is not here:
 it is :class:`~agents.learn.flight.FlightOptions`, stored beside these in checkpoints. The
-options for learning from the radar-aware planner's demonstrations (:data:`OPTIONAL_FIELDS`,
-docs/training.md) are written by ``to_dict`` only when they differ from their defaults, so
-the checkpoints, weights messages and ``hparams.json`` of runs that do not use them stay byte
-for byte what they were; ``from_dict`` fills in a missing one with its default.
+options for learning from the radar-aware planner's demonstrations and parameter sharing
+(:data:`OPTIONAL_FIELDS`, docs/training.md) are written by ``to_dict`` only when they differ
+from their defaults, so the checkpoints, weights messages and ``hparams.json`` of runs that
+do not use them stay byte for byte what they were; ``from_dict`` fills in a missing one with
+its default.
 """
 
 from __future__ import annotations
@@ -108,7 +109,16 @@ class Hyperparameters:
     target, the label is straight at it (inside the teaching shield, when on). 0: off."""
     teacher_weight: float = 1.0
     """Weight of the teacher's term in each actor's loss: ``teacher_weight * mean over the
-    corrected samples of |mu_i(o_i) - a_teacher|^2`` (``agents.learn.updates.cloning_loss``)."""
+    corrected samples of |mu_i(o_i) - a_teacher|^2`` (``agents.learn.updates.cloning_loss``),
+    beside a Q term divided by its batch's mean ``|Q|`` (TD3+BC's normalisation), so the
+    weight means the same whatever the reward's scale."""
+    share_params: bool = False
+    """One actor and one critic shared by all N agents (homogeneous UAVs) instead of one of
+    each per agent: each agent's input ends in its one-hot id (the actor's observation, the
+    critic's joint input), and every update trains the shared networks on all N agents'
+    samples, N times the data of one agent's network, on the mean of their losses. Each
+    agent still has its own LSTM state (``mardpg``). Off: one network per agent, as in the
+    paper."""
 
     def __post_init__(self) -> None:
         check_algo(self.algo)
@@ -183,7 +193,7 @@ class Hyperparameters:
 
 
 OPTIONAL_FIELDS = ("demo_worlds", "bc_weight", "bc_q_filter", "teacher_shield_m",
-                   "teacher_homing_m", "teacher_weight")
+                   "teacher_homing_m", "teacher_weight", "share_params")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Hyperparameters)}
 

@@ -83,6 +83,9 @@ class CloningTerm:
     """Only where the critic values the demonstrated action above the actor's."""
     targets: torch.Tensor | None = None
     """(B, N, A) the demonstrated actions; None: the batch's actions are."""
+    scale_q: bool = False
+    """Divide the actor's Q term by its batch's mean ``|Q|`` (TD3+BC, Fujimoto and Gu 2021),
+    so the term's ``weight`` is relative to a Q term of size 1 whatever the reward's scale."""
 
 
 def cloning_loss(critic: Critic, obs: torch.Tensor, actions: torch.Tensor, agent: int,
