@@ -357,11 +357,12 @@ def build_learner(args: argparse.Namespace, client: Client
     overrides = parse_sets([*env_sets(), *args.set])
     if args.resume is None:
         hp, flight = resolve(args.algo, overrides)
-        return make_learner(hp, info.n_agents, info.obs_size, device), flight, {}
+        return (make_learner(hp, info.n_agents, info.obs_size, device, info.observation),
+                flight, {})
     ckpt = load_checkpoint(args.resume)
     check_compatible(ckpt.meta, info)
     hp, flight = resolve(args.algo, overrides, ckpt.hparams.to_dict(), ckpt.flight.to_dict())
-    learner = make_learner(hp, info.n_agents, info.obs_size, device)
+    learner = make_learner(hp, info.n_agents, info.obs_size, device, info.observation)
     learner.load_state_dict(ckpt.learner.state_dict())
     counters = {k: ckpt.meta[k] for k in COUNTERS if k in ckpt.meta}
     log.info("resuming %s at update %d", args.resume, learner.updates)

@@ -50,7 +50,7 @@ def train(algo: str, sets: list[str], scenario: str, agents: int, worlds: int, s
     hp = resolve(algo, {"seed": seed, **parse_sets(sets)}).hparams
     backend = LocalBackend(AcsEngine(load_scenario(scenario, agents=agents), n_worlds=worlds))
     info = backend.info.engine
-    learner = make_learner(hp, info.n_agents, info.obs_size)
+    learner = make_learner(hp, info.n_agents, info.obs_size, observation=info.observation)
     teacher = (RuleTeacher(info, hp.teacher_shield_m, hp.teacher_homing_m)
                if hp.teaches else None)
     builder = ExperienceBuilder(learner, info, teacher=teacher)

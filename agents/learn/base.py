@@ -47,6 +47,7 @@ from torch import nn
 from agents.learn.action_map import ACTION_SIZE, canonical
 from agents.learn.batched import Batched, BatchedCritic
 from agents.learn.batched_updates import actor_step, critic_step
+from agents.learn.features import EgoView, layout_of
 from agents.learn.hparams import Hyperparameters
 from agents.learn.learner import ActorState
 from agents.learn.optim_state import join_state, split_state
@@ -66,7 +67,7 @@ class ActorCriticLearner:
     """The ``Hyperparameters.algo`` this learner implements (its registry name)."""
 
     def __init__(self, n_agents: int, obs_size: int, hparams: Hyperparameters,
-                 device: str | torch.device = "cpu") -> None:
+                 device: str | torch.device = "cpu", observation: Any = None) -> None:
         if hparams.algo != self.algo:
             raise ValueError(f"{type(self).__name__} needs algo {self.algo!r}, got "
                              f"{hparams.algo!r} (use agents.learn.registry.make_learner)")
@@ -74,6 +75,19 @@ class ActorCriticLearner:
             raise ValueError(f"need n_agents >= 1 and obs_size >= 1, got {n_agents}, {obs_size}")
         self.n_agents, self.obs_size, self.hparams = n_agents, obs_size, hparams
         self.action_size = ACTION_SIZE
+        self.observation = None if observation is None else layout_of(observation)
+        """The observation layout (name, size, unit per field), when the learner was given
+        one; the ``ego`` view needs it."""
+        self.view = None
+        """The actors' :class:`~agents.learn.features.EgoView` (None: they see ``raw``)."""
+        if hparams.actor_features == "ego":
+            if self.observation is None:
+                raise ValueError("actor_features 'ego' needs the observation layout "
+                                 "(make_learner(..., observation=info.observation))")
+            self.view = EgoView(self.observation)
+            if self.view.obs_size != obs_size:
+                raise ValueError(f"the observation layout has {self.view.obs_size} values, "
+                                 f"obs_size is {obs_size}")
         self.device = torch.device(device)
         """Where every network, optimiser state and update tensor lives."""
         self.groups = 1 if hparams.share_params else n_agents
@@ -96,6 +110,19 @@ class ActorCriticLearner:
         self.critic_opt = _adam(hparams.lr_critic)(list(self.critics.parameters()))
         self.updates = 0
         """Updates done so far (each: all critics, all actors, target smoothing)."""
+
+    @property
+    def actor_input_size(self) -> int:
+        """What each actor sees per step: the observation, or its ``ego`` features."""
+        return self.obs_size if self.view is None else self.view.size
+
+    def _actor_in(self, obs: torch.Tensor) -> torch.Tensor:
+        """What the actors see of (..., D) observations (their view)."""
+        return obs if self.view is None else self.view.features(obs)
+
+    def _actor_out(self, pre: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """(..., A) actor pre-activations at ``obs`` with the direction in east/north."""
+        return pre if self.view is None else self.view.to_world(pre, obs)
 
     def _make_actors(self, groups: int, shared: bool) -> Batched:
         """The batched actors: ``groups`` networks, inputs ending in the agent id if

@@ -254,13 +254,25 @@ def load_checkpoint(path: str | os.PathLike[str],
         if arch["algo"] != hparams.algo:
             raise ValueError(f"architecture algo {arch['algo']!r} vs hparams {hparams.algo!r}")
         learner = make_learner(hparams, int(arch["n_agents"]), int(arch["obs_size"]),
-                               map_location)
+                               map_location, observation=learner_layout(hparams, payload))
         learner.load_state_dict(payload["learner"])
     except (KeyError, TypeError, ValueError) as e:
         raise CheckpointError(f"{path} does not fit this code: {e}") from e
     verify_digest(path, data)
     return Checkpoint(learner=learner, hparams=hparams, flight=flight,
                       meta=dict(payload["meta"]), path=path)
+
+
+def learner_layout(hparams: Hyperparameters, payload: dict[str, Any]) -> Any:
+    """The observation layout a learner of ``hparams`` needs from a checkpoint's (or weights
+    config's) ``meta``/``observation``: None for the raw view, which needs none."""
+    if hparams.actor_features == "raw":
+        return None
+    layout = payload.get("observation") or payload.get("meta", {}).get("observation")
+    if not layout:
+        raise ValueError(f"actor_features {hparams.actor_features!r} needs the observation "
+                         "layout, which this file does not record")
+    return layout
 
 
 def read_settings(payload: dict[str, Any]) -> tuple[Hyperparameters, FlightOptions]:

@@ -25,6 +25,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from agents.learn.features import FEATURES
 from agents.learn.registry import check_algo
 
 
@@ -112,6 +113,12 @@ class Hyperparameters:
     corrected samples of |mu_i(o_i) - a_teacher|^2`` (``agents.learn.updates.cloning_loss``),
     beside a Q term divided by its batch's mean ``|Q|`` (TD3+BC's normalisation), so the
     weight means the same whatever the reward's scale."""
+    actor_features: str = "raw"
+    """What each actor sees and the frame of its direction (``agents.learn.features``):
+    ``raw``, the observation as sent and an east/north direction (the paper); ``ego``, the
+    UAV's own frame: relative positions as unit vectors turned into its heading frame plus
+    log-distances, and a direction relative to its heading. The critics see the raw
+    observation either way."""
     share_params: bool = False
     """One actor and one critic shared by all N agents (homogeneous UAVs) instead of one of
     each per agent: each agent's input ends in its one-hot id (the actor's observation, the
@@ -141,6 +148,9 @@ class Hyperparameters:
         if self.demo_worlds < 0 or self.bc_weight < 0:
             raise ValueError(f"demo_worlds and bc_weight must be >= 0, got "
                              f"{self.demo_worlds} and {self.bc_weight}")
+        if self.actor_features not in FEATURES:
+            raise ValueError(f"actor_features must be one of {FEATURES}, "
+                             f"got {self.actor_features!r}")
         for name in ("teacher_shield_m", "teacher_homing_m", "teacher_weight"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -193,7 +203,7 @@ class Hyperparameters:
 
 
 OPTIONAL_FIELDS = ("demo_worlds", "bc_weight", "bc_q_filter", "teacher_shield_m",
-                   "teacher_homing_m", "teacher_weight", "share_params")
+                   "teacher_homing_m", "teacher_weight", "actor_features", "share_params")
 """Fields that :meth:`Hyperparameters.to_dict` leaves out while they keep their defaults."""
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(Hyperparameters)}
 

@@ -11,6 +11,8 @@ with any leading batch shape. Registered as ``maddpg`` in :mod:`agents.learn.reg
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 
@@ -29,7 +31,7 @@ class MADDPG(ActorCriticLearner):
     algo = "maddpg"
 
     def _make_actors(self, groups: int, shared: bool) -> BatchedActor:
-        return BatchedActor(groups, self.n_agents, self.obs_size, ACTION_SIZE,
+        return BatchedActor(groups, self.n_agents, self.actor_input_size, ACTION_SIZE,
                             self.hparams.hidden, shared)
 
     @property
@@ -49,8 +51,13 @@ class MADDPG(ActorCriticLearner):
         obs = np.asarray(obs, np.float32)
         self._check_obs(obs)
         x = self._tensor(obs).movedim(-2, 0)                  # (N, ..., D)
-        actions = self.actors(x).movedim(0, -2)
+        actions = torch.tanh(self._policy_pre(self.actors, x)).movedim(0, -2)
         return add_noise(actions.numpy(force=True), noise_std, rng), state
+
+    def _policy_pre(self, actors: BatchedActor, obs: torch.Tensor) -> torch.Tensor:
+        """(N, ..., A) pre-activations of ``actors`` at (N, ..., D) observations, the
+        direction in east/north (the actors' view applied)."""
+        return self._actor_out(actors.preactivation(self._actor_in(obs)), obs)
 
     def observe(self, obs: np.ndarray, state: ActorState) -> ActorState:
         """``state`` unchanged: seeing observations changes nothing in a feed-forward actor."""
@@ -65,17 +72,19 @@ class MADDPG(ActorCriticLearner):
         agent, ``critic_loss_0``...)."""
         obs, next_obs = self._tensor(batch.obs), self._tensor(batch.next_obs)
         with torch.no_grad():
-            next_actions = canonical(self.target_actors(next_obs.transpose(0, 1)))
+            next_actions = canonical(torch.tanh(self._policy_pre(
+                self.target_actors, next_obs.transpose(0, 1))))
         return self._update_agents(
             obs, self._tensor(batch.actions), self._tensor(batch.rewards), next_obs,
             self._tensor(batch.terminated), next_actions.transpose(0, 1), None,
-            self.actors.preactivation(obs.transpose(0, 1)),
+            self._policy_pre(self.actors, obs.transpose(0, 1)),
             None if batch.demo is None else self._tensor(batch.demo),
             None if batch.teacher is None else (self._tensor(batch.teacher),
                                                 self._tensor(batch.teacher_mask)))
 
 
 def make_learner(hparams: Hyperparameters, n_agents: int, obs_size: int,
-                 device: str | torch.device = "cpu") -> MADDPG:
-    """A MADDPG learner freshly initialised from ``hparams.seed`` (registry entry point)."""
-    return MADDPG(n_agents, obs_size, hparams, device)
+                 device: str | torch.device = "cpu", observation: Any = None) -> MADDPG:
+    """A MADDPG learner freshly initialised from ``hparams.seed`` (registry entry point);
+    ``observation`` is the layout the ``ego`` view needs."""
+    return MADDPG(n_agents, obs_size, hparams, device, observation)

@@ -50,7 +50,7 @@ class MARDPG(ActorCriticLearner):
 
     def _make_actors(self, groups: int, shared: bool) -> BatchedRecurrentActor:
         hp = self.hparams
-        return BatchedRecurrentActor(groups, self.n_agents, self.obs_size, ACTION_SIZE,
+        return BatchedRecurrentActor(groups, self.n_agents, self.actor_input_size, ACTION_SIZE,
                                      hp.hidden, hp.lstm_hidden, shared)
 
     @property
@@ -71,7 +71,9 @@ class MARDPG(ActorCriticLearner):
             raise ValueError(f"need (K, N, D) obs and matching (K, N, 2, H) hidden state, "
                              f"got {obs.shape} and {np.shape(state)}")
         x = self._tensor(obs).transpose(0, 1).unsqueeze(1)     # (N, T = 1, K, D)
-        actions, lstm_state = self.actors(x, unpack_states(self._tensor(state)))
+        features, lstm_state = self.actors.features(self._actor_in(x),
+                                                    unpack_states(self._tensor(state)))
+        actions = torch.tanh(self._actor_out(self.actors.head(features), x))
         new_state = pack_states(lstm_state).numpy(force=True)
         return add_noise(actions[:, 0].transpose(0, 1).numpy(force=True), noise_std,
                          rng), new_state
@@ -118,17 +120,20 @@ class MARDPG(ActorCriticLearner):
         window, step = window.to(self.device), step.to(self.device)
         mask = None if weights is None else self._tensor(weights)
         memory, next_memory = self.memories(batch, window, step)
-        with torch.no_grad():
-            next_actions = canonical(torch.tanh(self.target_actors.head(next_memory)))
 
         def rows(array: np.ndarray) -> torch.Tensor:
             return self._tensor(array)[window, step]
 
+        obs, next_obs = rows(batch.obs), rows(batch.next_obs)                # (M, N, D)
+        with torch.no_grad():
+            next_actions = canonical(torch.tanh(self._actor_out(
+                self.target_actors.head(next_memory), next_obs.transpose(0, 1))))
+
         return self._update_agents(
-            self._with_memory(rows(batch.obs), memory), rows(batch.actions),
-            rows(batch.rewards), self._with_memory(rows(batch.next_obs), next_memory),
+            self._with_memory(obs, memory), rows(batch.actions),
+            rows(batch.rewards), self._with_memory(next_obs, next_memory),
             rows(batch.terminated), next_actions.transpose(0, 1), mask,
-            self.actors.head(memory),
+            self._actor_out(self.actors.head(memory), obs.transpose(0, 1)),
             teacher=None if batch.teacher is None else (rows(batch.teacher),
                                                         rows(batch.teacher_mask)))
 
@@ -141,7 +146,7 @@ class MARDPG(ActorCriticLearner):
         def unrolled(actors: BatchedRecurrentActor, obs: np.ndarray,
                      state: np.ndarray) -> torch.Tensor:
             x = self._tensor(obs).permute(2, 1, 0, 3)                 # (N, W, B, D)
-            features, _ = actors.features(x, unpack_states(self._tensor(state)))
+            features, _ = actors.features(self._actor_in(x), unpack_states(self._tensor(state)))
             return features[:, step, window]
 
         with torch.no_grad():
@@ -191,11 +196,12 @@ refuses that pairing.)"""
 
 
 def make_learner(hparams: Hyperparameters, n_agents: int, obs_size: int,
-                 device: str | torch.device = "cpu") -> MARDPG:
+                 device: str | torch.device = "cpu", observation: Any = None) -> MARDPG:
     """A fast-MARDPG learner freshly initialised from ``hparams.seed`` (registry entry point);
-    ``ValueError`` for an option of :data:`UNSUPPORTED` it cannot honour."""
+    ``observation`` is the layout the ``ego`` view needs; ``ValueError`` for an option of
+    :data:`UNSUPPORTED` it cannot honour."""
     for name, value in UNSUPPORTED.items():
         if getattr(hparams, name) != value:
             raise ValueError(f"mardpg does not support {name}={getattr(hparams, name)!r} "
                              f"(only {value!r}); use maddpg")
-    return MARDPG(n_agents, obs_size, hparams, device)
+    return MARDPG(n_agents, obs_size, hparams, device, observation)

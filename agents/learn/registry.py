@@ -11,7 +11,7 @@ a learner); nothing else names the algorithms.
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     import torch
@@ -46,8 +46,12 @@ def check_algo(name: str) -> None:
 
 
 def make_learner(hparams: Hyperparameters, n_agents: int, obs_size: int,
-                 device: str | torch.device = "cpu") -> Learner:
-    """The learner ``hparams.algo`` names, freshly initialised from ``hparams.seed``."""
+                 device: str | torch.device = "cpu", observation: Any = None) -> Learner:
+    """The learner ``hparams.algo`` names, freshly initialised from ``hparams.seed``;
+    ``observation`` (the engine's layout) is passed on only when given, for the views of
+    ``agents.learn.features`` that need it."""
     check_algo(hparams.algo)
     module = importlib.import_module(LEARNERS[hparams.algo])
-    return module.make_learner(hparams, n_agents, obs_size, device)
+    if observation is None:
+        return module.make_learner(hparams, n_agents, obs_size, device)
+    return module.make_learner(hparams, n_agents, obs_size, device, observation=observation)

@@ -23,7 +23,12 @@ import numpy as np
 from acs_bridge.engine import EngineInfo
 from acs_bridge.messages import Frame, Weights
 from agents.learn.action_map import to_command
-from agents.learn.checkpoint import check_compatible, load_checkpoint, read_settings
+from agents.learn.checkpoint import (
+    check_compatible,
+    learner_layout,
+    load_checkpoint,
+    read_settings,
+)
 from agents.learn.flight import FlightOptions
 from agents.learn.learner import ActorState, Learner
 from agents.learn.registry import make_learner
@@ -35,6 +40,9 @@ def weights_config(learner: Learner, flight: FlightOptions | None = None) -> dic
     config: dict[str, Any] = {"hparams": learner.hparams.to_dict()}
     if flight is not None and flight.to_dict():
         config["flight"] = flight.to_dict()
+    if learner.hparams.actor_features != "raw":   # the view is built from the layout
+        config["observation"] = [{"name": n, "size": s, "unit": u}
+                                 for n, s, u in learner.observation]
     return {**config, "n_agents": learner.n_agents, "obs_size": learner.obs_size}
 
 
@@ -87,7 +95,8 @@ class LearnedPolicy:
         config = weights.config
         try:
             hparams, flight = read_settings(config)
-            learner = make_learner(hparams, int(config["n_agents"]), int(config["obs_size"]))
+            learner = make_learner(hparams, int(config["n_agents"]), int(config["obs_size"]),
+                                   observation=learner_layout(hparams, config))
         except (KeyError, TypeError) as e:
             raise ValueError(f"weights config lacks what builds the actors: {e}") from e
         policy = cls(learner, info, flight=flight, **kwargs)
