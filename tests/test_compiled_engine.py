@@ -257,8 +257,8 @@ def test_proximity_penalty_is_compiled_and_identical(radars: int) -> None:
     run_both(scenario, 4, radars, steps=60)
 
 
-def test_agents_study_scenario_with_proximity_is_identical() -> None:
-    avoid = load_scenario("agents/study/scenarios/wargame-avoid.toml", agents=3)
+def test_the_study_scenario_with_proximity_is_identical() -> None:
+    avoid = load_scenario("study/scenarios/wargame-avoid.toml", agents=3)
     assert avoid.reward.proximity_penalty and AcsEngine(avoid).kernel == "numba"
     run_both(avoid, 4, 6, steps=80)
 
