@@ -7,6 +7,7 @@
     acs-results --ablation      # the ablation rows and the best variant's full runs
     acs-results --peers         # TorchRL's MAPPO and MADDPG (the peers extra)
     acs-results --flown         # trained checkpoints flown with other flight options
+    acs-results --learned       # learned policies flown alone (results/learned.toml)
 
 Runs already recorded in ``results/`` are skipped, so an interrupted reproduction continues
 where it stopped (delete ``results/<run>/`` to redo one). A full reproduction with the
@@ -31,6 +32,7 @@ from launch.cli import command_parser, positive_float, positive_int
 from study import episode_pictures
 from study.ablation import ablation_runs
 from study.flown import FlownRun, execute_flown, flown_runs
+from study.learned import learned_runs
 from study.peer_runs import PeerRun, execute_peer, peer_runs, peers_installed
 from study.reproduce import (
     POLICIES_DIR,
@@ -68,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--peers", action="store_true",
                    help="train and evaluate TorchRL's MAPPO and MADDPG on the 3-UAV wargame, "
                    "30 minutes each (needs: pip install -e '.[peers]')")
+    p.add_argument("--learned", action="store_true",
+                   help="the learned-only groups of results/learned.toml (study.learned): "
+                   "trained, flown alone, evaluated on two layout seeds; ships the best")
     p.add_argument("--flown", action="store_true",
                    help="evaluate trained checkpoints flown with other flight options "
                    "(study.flown; no training), then ship the best")
@@ -155,7 +160,8 @@ def ship(results: Path) -> dict[str, str]:
     and flown copies the one that beats its task's shipped best
     (:func:`~study.reproduce.ship_best`), saying what was shipped."""
     shipped = ship_best(default_runs(), results)
-    challengers = [*(r for r in ablation_runs() if r.variant.endswith("-full")), *flown_runs()]
+    challengers = [*(r for r in ablation_runs() if r.variant.endswith("-full")), *flown_runs(),
+                   *learned_runs()]
     shipped.update(ship_best(challengers, results, winners_only=True))
     for group, name in shipped.items():
         print(f"shipped {name} as policies/{group}/policy.pt")
@@ -207,7 +213,12 @@ def main(argv: list[str] | None = None) -> int:
         return run_peers(args)
     if args.flown:
         return run_flown(args)
-    runs = ablation_runs() if args.ablation else default_runs(args.minutes, args.spread_minutes)
+    if args.learned:
+        runs = learned_runs()
+    elif args.ablation:
+        runs = ablation_runs()
+    else:
+        runs = default_runs(args.minutes, args.spread_minutes)
     if args.only:
         unknown = sorted(set(args.only) - {r.name for r in runs})
         if unknown:
@@ -220,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
 
         def train_missing() -> None:
             run_all(todo, args.results, args.jobs)
-            if not args.ablation:   # the references and shipping belong to Table 1
+            if not (args.ablation or args.learned):   # references belong to Table 1
                 run_references(runs, args.results)
 
         status = guarded(train_missing)

@@ -276,9 +276,10 @@ class Shippable(Protocol):
 def ship_best(runs: Sequence[Shippable], results: Path = RESULTS_DIR,
               policies: Path = POLICIES_DIR, winners_only: bool = False) -> dict[str, str]:
     """Copy the best evaluated checkpoint of every group to ``policies/<group>/``, and name
-    the best group of each scenario and agent count in ``policies/best.json`` (what
-    ``acs-demo``, ``acs-agent --shipped`` and the compose agent fly), so no checkpoint is
-    stored twice.
+    the best group of each scenario and agent count whose evaluation flew the actor alone
+    (:func:`flew_alone`) in ``policies/best.json`` (what ``acs-demo``, ``acs-agent --shipped``
+    and the compose agent fly, the actor alone by default), so no checkpoint is stored
+    twice.
 
     Best: highest success rate (every target found, no UAV detected), then most arrivals per
     episode, then fewest steps. A task's entry in ``best.json`` changes only to a group that
@@ -313,6 +314,8 @@ def ship_best(runs: Sequence[Shippable], results: Path = RESULTS_DIR,
     index_path = policies / "best.json"
     index = json.loads(index_path.read_text()) if index_path.exists() else {}
     for name in shipped.values():
+        if not flew_alone(results, name):
+            continue   # best.json names what flies alone: the main job flies it so
         run = next(r for r in runs if r.name == name)
         task = f"{run.scenario}{run.agents}"
         current = _shipped_run(policies, index.get(task))
@@ -322,6 +325,24 @@ def ship_best(runs: Sequence[Shippable], results: Path = RESULTS_DIR,
     if shipped:
         write_json_atomic(index_path, dict(sorted(index.items())))
     return shipped
+
+
+RULE_SETS = ("shield_margin_m=", "homing_m=")
+"""``--set`` items that make a run's policy fly with fixed rules when flown as trained."""
+
+
+def flew_alone(results: Path, name: str) -> bool:
+    """Whether run ``name``'s evaluation flew the actor alone (no shield, no homing): its
+    report says so (``policy.flight.rules``), or, for records older than that entry, the run
+    was neither flown with other options nor trained with a rule it then flew with."""
+    report = json.loads((results / name / "eval.json").read_text())
+    if "policy" in report:
+        return not report["policy"]["flight"]["rules"]
+    run_path = results / name / "run.json"
+    run = json.loads(run_path.read_text()) if run_path.exists() else {}
+    rules = [s for s in run.get("sets", ()) if s.startswith(RULE_SETS)
+             and float(s.split("=", 1)[1]) > 0]
+    return not run.get("flight") and not rules
 
 
 def _task_winners(best_of: dict[str, Shippable], score: Callable[[str], tuple],

@@ -41,17 +41,21 @@ def test_a_checkpoint_without_flight_options_is_written_as_before(tmp_path: Path
     assert load_checkpoint(out).flight == FlightOptions()
 
 
-def test_flags_start_from_the_trained_options_or_the_actor_alone() -> None:
+def test_flags_start_from_the_actor_alone_or_the_trained_options() -> None:
     trained = FlightOptions(action_repeat=4, shield_margin_m=250.0, homing_m=1000.0)
-    assert resolve_flight(flags(), trained) == trained
-    assert resolve_flight(flags("--flight", "actor"), trained) == FlightOptions(action_repeat=4)
-    assert resolve_flight(flags("--homing", "0"), trained) == FlightOptions(
-        action_repeat=4, shield_margin_m=250.0)
-    assert resolve_flight(flags("--flight", "actor", "--shield", "300", "--shield-version",
-                                "1"), trained) == FlightOptions(
-        action_repeat=4, shield_margin_m=300.0, shield_version=1)
+    alone = FlightOptions(action_repeat=4)
+    assert resolve_flight(flags(), trained) == alone          # the default: the actor alone
+    assert resolve_flight(flags("--flight", "trained"), trained) == trained
+    training = flags()
+    training.train = True                                     # acs-agent --train
+    assert resolve_flight(training, trained) == trained
+    assert resolve_flight(flags("--flight", "trained", "--homing", "0"), trained) == \
+        FlightOptions(action_repeat=4, shield_margin_m=250.0)
+    assert resolve_flight(flags("--shield", "300", "--shield-version", "1"), trained) == \
+        FlightOptions(action_repeat=4, shield_margin_m=300.0, shield_version=1)
     args = flags("--flight", "actor", "--homing", "800", "--action-repeat", "2")
     assert flags(*flight_argv(args)) == args   # forwarded to acs-agent unchanged
+    assert flight_argv(flags()) == []
 
 
 @pytest.mark.parametrize("argv", [["--homing", "-1"], ["--shield", "nan"],
