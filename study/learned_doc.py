@@ -8,10 +8,13 @@ reached or not, and by how much. Nothing here trains.
 
 from __future__ import annotations
 
+import io
 from collections import defaultdict
+from pathlib import Path
 
+from launch.atomic import write_bytes_atomic
 from study.learned import Goal, goal_status
-from study.results_doc import RunRecord, interval_text, seed_mean
+from study.results_doc import ALGO_NAMES, MIN_EPISODES, RunRecord, interval_text, seed_mean
 
 ALONE = "alone-"
 """The variant prefix of a learned-only run."""
@@ -93,9 +96,61 @@ def goal_lines(goal_list: list[Goal], groups: dict[str, list[RunRecord]]) -> lis
     return lines
 
 
+def plot_curves(records: list[RunRecord], title: str) -> bytes:
+    """PNG of each run's training arrivals against its updates (top) and its wall-clock
+    minutes (bottom): the learners side by side at equal updates and at equal time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = {"maddpg": "tab:blue", "mardpg": "tab:red"}
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6))
+    for record in records:
+        points = [q for q in record.progress if q.get("arrivals") is not None
+                  and q.get("episodes", 0) >= MIN_EPISODES]
+        if not points:
+            continue
+        algo = record.run["algo"]
+        style = {"color": colours.get(algo, "gray"), "alpha": 0.8,
+                 "label": f"{ALGO_NAMES.get(algo, algo)} {record.run.get('variant', '')} "
+                 f"seed {record.run['seed']}"}
+        arrivals = [q["arrivals"] for q in points]
+        top.plot([q["updates"] for q in points], arrivals, **style)
+        bottom.plot([q["elapsed_s"] / 60 for q in points], arrivals, **style)
+    top.set_xlabel("updates")
+    bottom.set_xlabel("training wall-clock, minutes (2-core machine)")
+    for ax in (top, bottom):
+        ax.set_ylabel("arrivals per episode\n(last 100 training episodes)")
+        ax.grid(alpha=0.3)
+    top.set_title(f"{title}: learning curves at equal updates and equal time")
+    top.legend(fontsize=7)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100)
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def _figures(groups: dict[str, list[RunRecord]], docs: Path) -> list[str]:
+    """One learning-curve figure per task (every learner and group of it); their links."""
+    tasks: dict[str, list[RunRecord]] = defaultdict(list)
+    for members in groups.values():
+        first = members[0].run
+        tasks[f"{first['scenario']}{first['agents']}"] += members
+    links = []
+    for task, members in sorted(tasks.items()):
+        figure = docs / "figures" / f"learning-alone-{task}.png"
+        write_bytes_atomic(figure, plot_curves(members, task))
+        links.append(f"![learning curves of the learned-only runs, {task}]"
+                     f"(figures/{figure.name})")
+    return links
+
+
 def learned_parts(records: list[RunRecord], goal_list: list[Goal],
-                  changes: dict[str, str]) -> list[str]:
-    """The section: what the runs are, the goals, one table of every group."""
+                  changes: dict[str, str], docs: Path | None = None) -> list[str]:
+    """The section: what the runs are, the goals, one table of every group, and (with
+    ``docs``) the learning curves of each task, written into ``docs/figures``."""
     alone = [r for r in records if is_alone(r)]
     if not alone:
         return []
@@ -114,4 +169,5 @@ def learned_parts(records: list[RunRecord], goal_list: list[Goal],
             "tuning (`eval-unseen.json`). Means are over seeds, with a 95 % interval over "
             "the seeds' means.",
             "### Goals", "\n".join(goal_lines(goal_list, groups)),
-            "### Runs", "\n".join(legend), "\n".join([HEADER, *rows])]
+            "### Runs", "\n".join(legend), "\n".join([HEADER, *rows]),
+            *(_figures(groups, docs) if docs is not None else [])]

@@ -341,7 +341,7 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     groups: dict[tuple[str, int], list[RunRecord]] = defaultdict(list)
     for record in builtin:
         groups[(record.run["scenario"], int(record.run["agents"]))].append(record)
-    parts = [intro.strip(), *learned_parts(records, goals(), group_changes()),
+    parts = [intro.strip(), *learned_parts(records, goals(), group_changes(), docs),
              "## Goals of Table 1", "\n".join(goal_lines(builtin))]
     for (scenario, agents), members in sorted(groups.items(),
                                               key=lambda g: (g[0][0] != "wargame", g[0])):
