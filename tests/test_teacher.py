@@ -57,7 +57,7 @@ def test_homing_labels_a_straight_line_to_the_nearest_unfound_target() -> None:
         teacher = RuleTeacher(b.info.engine, homing_m=1e6)    # every UAV is within reach
         taught_speed, direction, changed = teacher.label(frame, speed, east)
         assert np.allclose(np.linalg.norm(direction[..., :2], axis=-1), 1.0)
-        assert np.array_equal(taught_speed, speed) and changed.any()
+        assert np.all(taught_speed == b.info.engine.v_max) and changed.all()   # full speed
         with pytest.raises(ValueError, match="shield margin or a homing radius"):
             RuleTeacher(b.info.engine)
 

@@ -4,7 +4,8 @@ The radar shield and terminal homing (``agents.pilots.shield``, ``agents.pilots.
 fly around an actor; here they teach it instead. For every transition the trainer rebuilds,
 :meth:`RuleTeacher.label` takes the frame the actors saw and the command they flew (their
 action with its exploration noise) and returns what the rules would have flown from that frame
-given that command, and where they would have changed it. The learner pulls each actor's
+given that command, and where they would have changed it (a UAV the homing steers flies at
+full speed, as the greedy policy does). The learner pulls each actor's
 action toward those corrections (``Hyperparameters.teacher_*``): the actors learn to make
 them themselves, on the states they really visit (DAgger's labelling), while the agent keeps
 flying the actors alone, so the critics see what the actors' own headings lead to.
@@ -17,7 +18,7 @@ import numpy as np
 from acs_bridge.engine import EngineInfo
 from acs_bridge.messages import Frame
 from agents.pilots.decisions import FramePolicy
-from agents.pilots.homing import TerminalHoming
+from agents.pilots.homing import TerminalHoming, nearest_unfound
 from agents.pilots.options import shield_for
 
 SHIELD_VERSION = 2
@@ -38,9 +39,26 @@ class _Flown:
         return self.command
 
 
+class _FullSpeedHoming(TerminalHoming):
+    """Terminal homing that also flies the homed UAVs at full speed, as the greedy rule."""
+
+    def __init__(self, policy: FramePolicy, radius_m: float, v_max: float) -> None:
+        super().__init__(policy, radius_m)
+        self.v_max = v_max
+
+    def act_frame(self, frame: Frame) -> tuple[np.ndarray, np.ndarray]:
+        """The homed command, at ``v_max`` for the UAVs homing."""
+        speed, direction = super().act_frame(frame)
+        state = frame.state
+        _, dist = nearest_unfound(np.asarray(state.uav["enu"][..., :2], float),
+                                  np.asarray(state.target["enu"][..., :2], float),
+                                  ~np.asarray(state.target["found"], bool))
+        return np.where(dist < self.radius_m, self.v_max, np.asarray(speed, float)), direction
+
+
 class RuleTeacher:
     """The shield (margin ``shield_m``, 0: none) around terminal homing (``homing_m``, 0:
-    none), asked about commands already flown."""
+    none; the homed UAVs at full speed), asked about commands already flown."""
 
     def __init__(self, info: EngineInfo, shield_m: float = 0.0, homing_m: float = 0.0) -> None:
         if not (shield_m > 0 or homing_m > 0):
@@ -48,7 +66,7 @@ class RuleTeacher:
         self._flown = _Flown()
         rules: FramePolicy = self._flown
         if homing_m > 0:
-            rules = TerminalHoming(rules, homing_m)
+            rules = _FullSpeedHoming(rules, homing_m, info.v_max)
         if shield_m > 0:
             rules = shield_for(rules, shield_m, SHIELD_VERSION, info)
         self._rules = rules
