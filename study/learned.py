@@ -1,8 +1,8 @@
 """Learned policies flown alone: the runs of ``results/learned.toml`` and their goals.
 
 Each ``[[group]]`` of the file is trained like every run of the reproduction (``acs-train``
-through the gateway, :data:`~study.reproduce.TRAIN_SETTINGS` plus the group's ``sets``, the
-file's ``minutes``, each of its ``seeds``) and evaluated with ``acs-eval --flight actor``: the
+through the gateway, :data:`~study.reproduce.TRAIN_SETTINGS` plus the group's ``sets``, its
+``minutes`` (else the file's), each of its ``seeds``) and evaluated with ``acs-eval --flight actor``: the
 actor's command is what flies, with no radar shield and no terminal homing, whatever rules
 taught it in training. Every run is evaluated twice: over the project's evaluation layouts
 (:data:`~study.reproduce.EVAL_SEED`, ``eval_episodes``) and over layouts never used in
@@ -56,7 +56,8 @@ def _load(path: Path) -> dict[str, Any]:
 def learned_runs(path: Path = LEARNED_FILE) -> list[Run]:
     """Every run of the file: each group's seeds, in file order."""
     data = _load(path)
-    return [Run(g["scenario"], g["agents"], g["algo"], seed, float(data["minutes"]),
+    return [Run(g["scenario"], g["agents"], g["algo"], seed,
+                float(g.get("minutes", data["minutes"])),
                 variant=f"alone-{g['name']}", sets=tuple(g.get("sets", ())),
                 scenario_file=g.get("scenario_file", ""),
                 eval_episodes=int(data["eval_episodes"]), flight=FLIGHT,
