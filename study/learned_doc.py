@@ -8,13 +8,19 @@ reached or not, and by how much. Nothing here trains.
 
 from __future__ import annotations
 
-import io
 from collections import defaultdict
 from pathlib import Path
 
 from launch.atomic import write_bytes_atomic
 from study.learned import Goal, goal_status
-from study.results_doc import ALGO_NAMES, MIN_EPISODES, RunRecord, interval_text, seed_mean
+from study.results_doc import (
+    ALGO_NAMES,
+    MIN_EPISODES,
+    RunRecord,
+    interval_text,
+    png_of,
+    seed_mean,
+)
 
 ALONE = "alone-"
 """The variant prefix of a learned-only run."""
@@ -125,11 +131,7 @@ def plot_curves(records: list[RunRecord], title: str) -> bytes:
         ax.grid(alpha=0.3)
     top.set_title(f"{title}: learning curves at equal updates and equal time")
     top.legend(fontsize=7)
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=100)
-    plt.close(fig)
-    return buffer.getvalue()
+    return png_of(fig)
 
 
 def _figures(groups: dict[str, list[RunRecord]], docs: Path) -> list[str]:

@@ -294,6 +294,13 @@ def plot_learning_curves(records: list[RunRecord], scenario: str, agents: int) -
     top.legend(fontsize=8)
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
+    return png_of(fig)
+
+
+def png_of(fig: Any) -> bytes:
+    """A matplotlib figure laid out, as PNG bytes (closed afterwards)."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100)

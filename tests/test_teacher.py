@@ -62,17 +62,23 @@ def test_homing_labels_a_straight_line_to_the_nearest_unfound_target() -> None:
             RuleTeacher(b.info.engine)
 
 
-def test_the_builder_stores_the_labels_and_counts_the_corrections() -> None:
-    hp = Hyperparameters(hidden=8, buffer_size=64, teacher_shield_m=250.0)
+def fly_at_radars(hp: Hyperparameters, ticks: int) -> ExperienceBuilder:
+    """A builder with a shield teacher that saw 2 worlds fly at their radars for ``ticks``."""
     with backend(2) as b:
         info = b.info.engine
         learner = make_learner(hp, info.n_agents, info.obs_size)
         builder = ExperienceBuilder(learner, info, teacher=RuleTeacher(info, 250.0))
         frame = b.reset(seed=3)
         builder.add(frame)
-        for _ in range(3):
+        for _ in range(ticks):
             frame = b.step(np.full((2, 3), 30.0), toward(frame, "radar"))
             builder.add(frame)
+    return builder
+
+
+def test_the_builder_stores_the_labels_and_counts_the_corrections() -> None:
+    builder = fly_at_radars(Hyperparameters(hidden=8, buffer_size=64, teacher_shield_m=250.0),
+                            3)
     replay = builder.replay
     assert len(replay) == 6 and builder.labelled == 18
     assert builder.corrected == int(replay.teacher_mask[:6].sum()) > 0
@@ -120,16 +126,8 @@ def test_teacher_options_are_checked_and_left_out_until_set() -> None:
 def test_fast_mardpg_keeps_the_labels_in_its_windows_and_learns_from_them() -> None:
     hp = Hyperparameters(algo="mardpg", hidden=8, lstm_hidden=8, buffer_size=256, seq_len=2,
                          burn_in=1, batch_size=8, teacher_shield_m=250.0)
-    with backend(2) as b:
-        info = b.info.engine
-        learner = make_learner(hp, info.n_agents, info.obs_size)
-        builder = ExperienceBuilder(learner, info, teacher=RuleTeacher(info, 250.0))
-        frame = b.reset(seed=3)
-        builder.add(frame)
-        for _ in range(6):
-            frame = b.step(np.full((2, 3), 30.0), toward(frame, "radar"))
-            builder.add(frame)
-    replay = builder.replay
+    builder = fly_at_radars(hp, 6)
+    learner, replay = builder.learner, builder.replay
     assert replay.teacher_mask.sum() == builder.corrected > 0
     batch = replay.sample(16, np.random.default_rng(0))
     assert batch.teacher.shape == (*batch.actions.shape,)
