@@ -4,9 +4,9 @@ Each ``[[group]]`` of the file is trained like every run of the reproduction (``
 through the gateway, :data:`~study.reproduce.TRAIN_SETTINGS` plus the group's ``sets``, its
 ``minutes`` (else the file's), each of its ``seeds``) and evaluated with ``acs-eval
 --flight actor``: the actor's command is what flies, with no radar shield and no terminal
-homing, whatever rules taught it in training. Every run is evaluated twice: over the project's evaluation layouts
-(:data:`~study.reproduce.EVAL_SEED`, ``eval_episodes``) and over layouts never used in
-training or tuning (:data:`~study.reproduce.UNSEEN_SEED`, ``unseen_episodes``,
+homing, whatever rules taught it in training. Every run is evaluated twice: over the
+project's evaluation layouts (:data:`~study.reproduce.EVAL_SEED`, ``eval_episodes``) and
+over layouts never used in training or tuning (:data:`~study.reproduce.UNSEEN_SEED`, ``unseen_episodes``,
 ``eval-unseen.json``). ``[[goal]]`` entries say what each task's learner must reach, judged
 on the 3-seed means (:func:`goal_status`). ``acs-results --learned`` runs the missing ones.
 """
