@@ -6,9 +6,10 @@ through the gateway, :data:`~study.reproduce.TRAIN_SETTINGS` plus the group's ``
 --flight actor``: the actor's command is what flies, with no radar shield and no terminal
 homing, whatever rules taught it in training. Every run is evaluated twice: over the
 project's evaluation layouts (:data:`~study.reproduce.EVAL_SEED`, ``eval_episodes``) and
-over layouts never used in training or tuning (:data:`~study.reproduce.UNSEEN_SEED`, ``unseen_episodes``,
-``eval-unseen.json``). ``[[goal]]`` entries say what each task's learner must reach, judged
-on the 3-seed means (:func:`goal_status`). ``acs-results --learned`` runs the missing ones.
+over layouts never used in training or tuning (:data:`~study.reproduce.UNSEEN_SEED`,
+``unseen_episodes``, ``eval-unseen.json``). ``[[goal]]`` entries say what each task's
+learner must reach, judged on the 3-seed means (:func:`goal_status`). ``acs-results
+--learned`` runs the missing ones.
 """
 
 from __future__ import annotations
