@@ -5,15 +5,15 @@
 
 Flies the first ``--episodes`` evaluation layouts of the 3-UAV wargame with three policies:
 the radar-aware planner, the best learner (the group ``policies/best.json`` names for
-``wargame3``, flown with its checkpoint's options, the radar shield included, exactly as
-``acs-agent`` flies it: :func:`agents.pilots.options.with_options`) and the Table-1
-policy (``policies/wargame3-maddpg``, no shield). The layouts are those of the 1000-episode
+``wargame3``, its actor alone, as ``acs-agent`` flies it by default:
+:func:`agents.pilots.options.with_options`) and the Table-1 policy
+(``policies/wargame3-maddpg``; one row when it is the best learner). The layouts are those of the 1000-episode
 evaluations (``acs-eval``: :data:`~study.reproduce.EVAL_WORLDS` worlds, layout seed
 :data:`EVAL_SEED`): episode ``i`` of the picture is the first episode of world ``i``, so all
 three policies fly the same ones, and, the worlds being stepped together as there, with the
 same commands the evaluation sent.
 
-The policies fly a server started for the purpose (``sim_server`` as a child process in
+The policies fly a server started for the purpose (``acs-server`` as a child process in
 lockstep, on a free loopback endpoint), through the gateway like every agent: ``agents``
 never imports the engine. :func:`record_tracks` takes any backend with the client's surface
 (:class:`~acs_bridge.pettingzoo_env.Backend`), so an in-process
@@ -46,6 +46,7 @@ from acs_bridge.messages import Frame
 from acs_bridge.pettingzoo_env import Backend
 from agents.evaluation.metrics import EpisodeTracker
 from agents.learn.checkpoint import CheckpointError
+from agents.learn.flight import FlightOptions
 from agents.pilots.decisions import FramePolicy
 from agents.pilots.learned import LearnedPolicy
 from agents.pilots.options import with_options
@@ -124,15 +125,16 @@ def record_tracks(backend: Backend, policy: FramePolicy, episodes: int,
 
 
 def policy_for(spec: str, info: EngineInfo) -> tuple[FramePolicy, str]:
-    """``planner`` or a checkpoint path as ``acs-agent`` flies it (deterministic; a
-    checkpoint with its options: shield, homing, decision interval), and how it flies, in words.
+    """``planner`` or a checkpoint path as ``acs-agent`` flies it by default (deterministic;
+    a checkpoint's actor alone, with its decision interval), and how it flies, in words.
     Raises ``CheckpointError``."""
     if spec == "planner":
         return RadarAwarePlanner(info), "scripted, knows the layout"
     learned = LearnedPolicy.from_checkpoint(spec, info)
     algo = learned.learner.hparams.algo
-    how = learned.flight.describe()
-    return with_options(learned, info, train=False), f"{ALGO_NAMES.get(algo, algo)}, {how}"
+    alone = FlightOptions(action_repeat=learned.flight.action_repeat)
+    return (with_options(learned, info, train=False, flight=alone),
+            f"{ALGO_NAMES.get(algo, algo)}, {alone.describe()}")
 
 
 def default_rows(policies: Path) -> list[tuple[str, str]]:
@@ -142,8 +144,8 @@ def default_rows(policies: Path) -> list[tuple[str, str]]:
     if best is None:
         raise FileNotFoundError(f"{policies / 'best.json'} names no policy for {TASK}")
     rows = [("radar-aware planner", "planner")]
-    for title, group in ((f"best learner: {best}", best),
-                         (f"Table-1 policy: {OLD_GROUP}", OLD_GROUP)):
+    learners = [(f"best learner: {best}", best), (f"Table-1 policy: {OLD_GROUP}", OLD_GROUP)]
+    for title, group in learners if best != OLD_GROUP else learners[1:]:
         checkpoint = policies / group / "policy.pt"
         if not checkpoint.exists():
             raise FileNotFoundError(f"no checkpoint {checkpoint}")

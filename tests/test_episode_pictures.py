@@ -57,12 +57,12 @@ def test_the_picture_is_a_png(flown, tmp_path: Path) -> None:
 def test_checkpoints_fly_with_their_options(flown) -> None:
     _, backend = flown
     info = backend.info.engine
-    planner, best, old = (spec for _, spec in ep.default_rows(Path("policies")))
-    assert planner == "planner" and old.endswith("wargame3-maddpg/policy.pt")
-    shielded, how = ep.policy_for(best, info)
-    assert isinstance(shielded, RadarShield) and "radar shield" in how
-    plain, how = ep.policy_for(old, info)
-    assert not isinstance(plain, RadarShield) and how == "MADDPG, the actor alone"
+    specs = [spec for _, spec in ep.default_rows(Path("policies"))]
+    assert specs[0] == "planner" and specs[-1].endswith("wargame3-maddpg/policy.pt")
+    assert len(specs) == len(set(specs))          # the best learner once, not twice
+    trained_with_rules = "policies/wargame3-maddpg-shield2-home1000-full/policy.pt"
+    alone, how = ep.policy_for(trained_with_rules, info)   # flown alone, as acs-agent does
+    assert not isinstance(alone, RadarShield) and how == "MADDPG, the actor alone"
 
 
 @pytest.mark.parametrize("argv", [["--episodes", "0"], ["--episodes", "x"], ["--bogus"],
