@@ -1,8 +1,9 @@
 """One owner per UAV: the first agent whose command for a UAV is accepted owns it.
 
-An agent keeps its UAVs while it commands them: each accepted command renews its lease of
-``lease_s`` seconds (``acs-server --lease``, in ``info.lease_s``). A command from another
-agent for a UAV whose owner's lease is still running is refused with ``owner_conflict``
+An agent keeps all its UAVs while it commands any of them: each accepted command renews the
+agent's lease of ``lease_s`` seconds (``acs-server --lease``, in ``info.lease_s``), for every
+UAV it owns, not only those the command named. A command from another agent for a UAV whose
+owner's lease is still running is refused with ``owner_conflict``
 (an ``error`` to the refused agent and an ``owner_conflict`` event in the next frame, which
 the owner sees too). Once the owner has been silent for a lease, the next agent to command
 the UAV takes it over. With ``shared_control`` (``acs-server --shared-control``) nobody owns
@@ -41,7 +42,10 @@ class OwnerBook:
         if not lease_s > 0:
             raise ValueError(f"lease_s must be positive, got {lease_s}")
         self.lease_s, self.shared = lease_s, shared
-        self._owner: dict[str, tuple[str, float]] = {}
+        self._owner: dict[str, str] = {}
+        """UAV -> the agent that owns it."""
+        self._last: dict[str, float] = {}
+        """Agent -> when its last command was accepted (its lease runs from there)."""
         self.conflicts = 0
         """Claims refused so far."""
 
@@ -50,8 +54,8 @@ class OwnerBook:
         if self.shared:
             return None
         taken = [(uav, owner) for uav in uavs
-                 if (held := self._owner.get(uav)) is not None
-                 and (owner := held[0]) != agent and now - held[1] < self.lease_s]
+                 if (owner := self._owner.get(uav)) is not None and owner != agent
+                 and now - self._last[owner] < self.lease_s]
         if not taken:
             return None
         self.conflicts += 1
@@ -62,12 +66,13 @@ class OwnerBook:
         if self.shared:
             return
         for uav in uavs:
-            held = self._owner.get(uav)
-            if held is not None and held[0] != agent:
-                log.info("%s now commands %s (%s was silent for %.1fs)", agent, uav, held[0],
-                         now - held[1])
-            self._owner[uav] = (agent, now)
+            owner = self._owner.get(uav)
+            if owner is not None and owner != agent:
+                log.info("%s now commands %s (%s was silent for %.1fs)", agent, uav, owner,
+                         now - self._last[owner])
+            self._owner[uav] = agent
+        self._last[agent] = now
 
     def owners(self) -> dict[str, str]:
         """UAV -> its owner's agent id (expired leases included)."""
-        return {uav: held[0] for uav, held in self._owner.items()}
+        return dict(self._owner)
