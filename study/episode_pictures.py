@@ -7,11 +7,11 @@ Flies the first ``--episodes`` evaluation layouts of the 3-UAV wargame with thre
 the radar-aware planner, the best learner (the group ``policies/best.json`` names for
 ``wargame3``, its actor alone, as ``acs-agent`` flies it by default:
 :func:`agents.pilots.options.with_options`) and the Table-1 policy
-(``policies/wargame3-maddpg``; one row when it is the best learner). The layouts are those of the 1000-episode
-evaluations (``acs-eval``: :data:`~study.reproduce.EVAL_WORLDS` worlds, layout seed
-:data:`EVAL_SEED`): episode ``i`` of the picture is the first episode of world ``i``, so all
-three policies fly the same ones, and, the worlds being stepped together as there, with the
-same commands the evaluation sent.
+(``policies/wargame3-maddpg``; one row when it is the best learner). The layouts are those
+of the 1000-episode evaluations (``acs-eval``: :data:`~study.reproduce.EVAL_WORLDS`
+worlds, layout seed :data:`EVAL_SEED`): episode ``i`` of the picture is the first episode
+of world ``i``, so all three policies fly the same ones, and, the worlds being stepped
+together as there, with the same commands the evaluation sent.
 
 The policies fly a server started for the purpose (``acs-server`` as a child process in
 lockstep, on a free loopback endpoint), through the gateway like every agent: ``agents``
