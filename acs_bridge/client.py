@@ -116,21 +116,33 @@ class Client:
         self._own_session = session is None
         self._closed = False
         self.session = session or open_client(connect, timeout_s, zenoh_options)
-        inbox = Inbox(inbox_frames, inbox_bytes) if observer else Inbox()
+        self._subscribers: list[zenoh.Subscriber] = []
+        self.presence: Presence | None = None
+        self._commands: zenoh.Publisher | None = None
+        """Command publisher; ``None`` for a listen-only client (``commands=False``)."""
+        try:   # no server, a foreign info...: what was declared goes with the error
+            self._start(commands, join, Inbox(inbox_frames, inbox_bytes) if observer
+                        else Inbox())
+        except BaseException:
+            self.close()
+            raise
+
+    def _start(self, commands: bool, join: str, inbox: Inbox) -> None:
+        """Declare the subscribers and the publisher, read ``info``, set up the feed."""
         self._errors: WakeQueue[bytes] = WakeQueue()
         self._subscribers = self._subscribe(inbox)
-        self.presence = Presence(self.session, sim)
-        self._commands = (self.session.declare_publisher(
-            keys.command(sim, agent), congestion_control=zenoh.CongestionControl.BLOCK)
-            if commands else None)
-        """Command publisher; ``None`` for a listen-only client (``commands=False``)."""
-        self._runs = RunFollower(self.session, sim, self.presence, self.rejected,
-                                 ask(self.session, keys.info(sim), info_from_message,
-                                     self.rejected, timeout_s))
+        self.presence = Presence(self.session, self.sim)
+        if commands:
+            self._commands = self.session.declare_publisher(
+                keys.command(self.sim, self.agent),
+                congestion_control=zenoh.CongestionControl.BLOCK)
+        self._runs = RunFollower(self.session, self.sim, self.presence, self.rejected,
+                                 ask(self.session, keys.info(self.sim), info_from_message,
+                                     self.rejected, self.timeout_s))
         self._check = FrameChecker(self.sim, self.rejected, lambda: self._runs.info)
         self.latest: Frame | None = None
         self._filler = (GapFiller(self.run, self._fetch_history, from_start=join == "start")
-                        if observer else None)
+                        if self.observer else None)
         self._feed: Feed = (FrameFeed(inbox, self._check, self._latest_once)
                             if self._filler is None else MonitorFeed(inbox, self._check,
                                                                      self._filler))
@@ -356,13 +368,15 @@ class Client:
 
     def close(self) -> None:
         """Undeclare subscribers and publisher; close the session if this client opened it.
-        A second call does nothing (Zenoh refuses to undeclare twice)."""
+        A second call does nothing (Zenoh refuses to undeclare twice). A client never closed
+        is closed at exit (:mod:`acs_bridge.exit_close`), so it cannot keep Python alive."""
         if self._closed:
             return
         self._closed = True
         for sub in self._subscribers:
             sub.undeclare()
-        self.presence.close()
+        if self.presence is not None:
+            self.presence.close()
         if self._commands is not None:
             self._commands.undeclare()
         if self._own_session:

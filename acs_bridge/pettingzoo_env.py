@@ -257,6 +257,12 @@ class AcsParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         """Close the backend (the env owns it)."""
         self.backend.close()
 
+    def __enter__(self) -> AcsParallelEnv:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
 
 def remote_env(remote: dict[str, Any], scenario: str | None = None,
                agents: int | None = None, render_mode: str | None = None) -> AcsParallelEnv:

@@ -5,6 +5,7 @@ The server opens its session in ``router`` mode listening on an endpoint; client
 separated endpoints) override the defaults; flags override the environment. A Zenoh config
 file and ``KEY:VALUE`` overrides (:mod:`acs_bridge.zenoh_config`) can add anything else,
 TLS, user/password authentication and access control among them (docs/security.md).
+Every session opened here is closed at exit if nobody closed it (:mod:`acs_bridge.exit_close`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import time
 
 import zenoh
 
+from acs_bridge.exit_close import close_at_exit
 from acs_bridge.zenoh_config import (
     ZenohOptions,
     add_zenoh_arguments,
@@ -111,7 +113,7 @@ def open_router(listen: str | list[str] | None = None,
     config = session_config("router", listen=listen, connect=connect,
                             zenoh_options=zenoh_options)
     try:
-        return zenoh.open(config)
+        return close_at_exit(zenoh.open(config))
     except zenoh.ZError as exc:
         raise RouterStartError(clean_error(exc)) from None
 
@@ -169,8 +171,8 @@ def open_client(connect: str | list[str] | None = None, timeout_s: float = 10.0,
     refusals = 0
     while True:
         try:
-            return zenoh.open(_with_retry(session_config("client", connect=connect,
-                                                         zenoh_options=options)))
+            return close_at_exit(zenoh.open(_with_retry(
+                session_config("client", connect=connect, zenoh_options=options))))
         except zenoh.ZError as exc:
             listening = _reachable(endpoints) if options.active else None
             refusals = refusals + 1 if listening else 0

@@ -54,12 +54,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from acs_bridge.client import Client, GatewayError, GatewayTimeoutError, IncompatibleRunError
+from acs_bridge.client import Client, GatewayError, IncompatibleRunError
 from acs_bridge.engine import EngineInfo
 from acs_bridge.events import EventKind
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame
-from acs_bridge.session import RouterUnreachableError
 from acs_bridge.zenoh_config import zenoh_options
 from agents.learn.checkpoint import CheckpointError
 from agents.pilots.decisions import FramePolicy
@@ -91,6 +90,7 @@ from launch.cli import (
     positive_float,
     positive_int,
 )
+from launch.connect import connect
 
 log = logging.getLogger("acs.agent")
 
@@ -350,12 +350,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--shipped flies the shipped policy: give no CHECKPOINT and no --train")
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     torch.set_num_threads(1)
-    try:  # a signal while connecting ends the process at once: nothing to flush yet
-        client = Client(sim=args.sim, connect=args.connect, agent=args.agent,
-                        timeout_s=args.connect_timeout, zenoh_options=zenoh_options(args))
-    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
-        print(f"acs-agent: error: {exc}", file=sys.stderr)
-        return 2
+    client = connect("acs-agent", sim=args.sim, connect=args.connect, agent=args.agent,
+                     timeout_s=args.connect_timeout, zenoh_options=zenoh_options(args))
     stop = stop_on_signals()
     with client:
         feed = WeightsFeed(client.session, args.sim)
@@ -388,7 +384,8 @@ def main(argv: list[str] | None = None) -> int:
 EXIT_CODES = {0: "flew until a limit, a signal or an idle server",
               1: "flying failed: --max-refusals commands in a row refused, or a NaN or "
                  "infinite action",
-              2: "could not start: bad flags, no server, an unusable checkpoint or policy"}
+              2: "could not start: bad flags, no server, an unusable checkpoint or policy",
+              130: "interrupted (Ctrl-C) while connecting"}
 """What each exit status of ``acs-agent`` means."""
 
 

@@ -41,9 +41,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TextIO
 
-from acs_bridge.client import Client, GatewayTimeoutError, IncompatibleRunError
+from acs_bridge.client import Client, IncompatibleRunError
 from acs_bridge.lifecycle import stop_on_signals
-from acs_bridge.session import RouterUnreachableError
 from acs_bridge.zenoh_config import zenoh_options
 from agents.evaluation.completeness import exit_status, mark_completeness, stop_reason
 from agents.evaluation.episode_log import DEFAULT_KEPT_EPISODES, EpisodeLog
@@ -62,6 +61,7 @@ from launch.cli import (
     non_negative_int,
     positive_int,
 )
+from launch.connect import connect
 from launch.heap import HeapRelease
 from launch.output import say
 from launch.stack import EVALUATOR, READY_LINES
@@ -159,13 +159,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"acs-evaluator: error: {flag} {path}: {problem}", file=sys.stderr)
             return 2
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
-    try:  # a signal while connecting ends the process at once: nothing to flush yet
-        client = Client(sim=args.sim, connect=args.connect, agent="evaluator",
-                        timeout_s=args.connect_timeout, commands=False, observer=True,
-                        zenoh_options=zenoh_options(args))
-    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
-        print(f"acs-evaluator: error: {exc}", file=sys.stderr)
-        return 2
+    client = connect("acs-evaluator", sim=args.sim, connect=args.connect,
+                     agent="evaluator", timeout_s=args.connect_timeout, commands=False,
+                     observer=True, zenoh_options=zenoh_options(args))
     stop = stop_on_signals()
     with client, episode_stream(args.episodes_jsonl) as stream:
         say(READY_LINE)
@@ -206,7 +202,8 @@ def finish(report: dict, args: argparse.Namespace) -> int:
 
 EXIT_CODES = {0: "the episodes asked for were evaluated, or a signal stopped it after one",
               1: "no episode finished, or fewer than --episodes before the frames stopped",
-              2: "could not start: bad flags, an unwritable --out, no server"}
+              2: "could not start: bad flags, an unwritable --out, no server",
+              130: "interrupted (Ctrl-C) while connecting"}
 """What each exit status of ``acs-evaluator`` means."""
 
 
