@@ -5,11 +5,13 @@
 It only listens to frames, so it can watch any agent fly any engine. It is an observer
 (:class:`~acs_bridge.client.Client` with ``observer=True``): it follows the lossy ``monitor``
 key, so stopping it never slows the simulation, and refills what it missed from the server's
-history, from the run's first frame on, as far back as the history holds (episode 0 is
-evaluated even when the server published it before the evaluator subscribed); whatever
-could not be recovered is reported
-(``lost_frames``). A server restart closes the episodes in progress as interrupted (never
-counted) and the report keeps runs apart (``runs``; one table row per run).
+history, from the run's first frame on, as far back as the history holds (an episode in
+progress when it subscribed is evaluated whole); whatever could not be recovered is reported
+(``lost_frames``). It counts the episodes that end after it started (after the server's
+latest frame when it connected): episodes the history holds that had already ended were
+flown before it, perhaps by another policy, and are only counted in ``ended_before_start``;
+``--from-history`` counts them too. A server restart closes the episodes in progress as
+interrupted (never counted) and the report keeps runs apart (``runs``; one table row per run).
 It prints a line per finished episode, and at the end (episodes reached, Ctrl-C, SIGTERM or
 an idle server) the totals as a Markdown table; ``--out`` writes the report atomically,
 before anything is printed (a launcher gone from the other end of stdout cannot lose it).
@@ -41,7 +43,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TextIO
 
-from acs_bridge.client import Client, IncompatibleRunError
+from acs_bridge.client import Client, GatewayError, IncompatibleRunError
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.zenoh_config import zenoh_options
 from agents.evaluation.completeness import exit_status, mark_completeness, stop_reason
@@ -72,12 +74,24 @@ READY_LINE = READY_LINES[EVALUATOR]
 """Printed on stdout once subscribed, so launchers can start the agent after it."""
 
 
+def start_point(client: Client) -> tuple[str, int] | None:
+    """``(run, tick)`` of the server's latest frame now: episodes ending later count (None:
+    the server has no frame to give, so every episode counts)."""
+    try:
+        frame = client.fetch_latest()
+    except GatewayError:
+        return None
+    return frame.run, frame.tick
+
+
 def evaluate(client: Client, episodes: int | None, stop: threading.Event,
-             idle_timeout_s: float | None, book: EpisodeLog | None = None) -> EpisodeLog:
+             idle_timeout_s: float | None, book: EpisodeLog | None = None,
+             counts_after: tuple[str, int] | None = None) -> EpisodeLog:
     """Collect episodes from the frame stream into ``book`` (a new :class:`EpisodeLog` if
-    None) until a limit, a stop, or silence; return it."""
+    None) until a limit, a stop, or silence; return it. Episodes ending by ``counts_after``
+    (``(run, tick)``) are not counted."""
     book = EpisodeLog() if book is None else book
-    tracker = EpisodeTracker(client.info.engine.n_targets)
+    tracker = EpisodeTracker(client.info.engine.n_targets, counts_after)
     heap = HeapRelease()
     last_frame = time.monotonic()
     while not stop.is_set() and (episodes is None or book.episodes < episodes):
@@ -131,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes-jsonl", type=Path, default=None, metavar="FILE",
                    help="also write every finished episode to FILE, one JSON line each")
     p.add_argument("--label", default=None, help="row label of the Markdown table")
+    p.add_argument("--from-history", action="store_true",
+                   help="also count the episodes that had ended before it started, as far "
+                   "back as the server's history holds (default: only those that end after)")
     add_idle_timeout(p, 60.0, "no frame has come")
     add_log_level(p)
     return p
@@ -164,9 +181,10 @@ def main(argv: list[str] | None = None) -> int:
                      observer=True, zenoh_options=zenoh_options(args))
     stop = stop_on_signals()
     with client, episode_stream(args.episodes_jsonl) as stream:
+        counts_after = None if args.from_history else start_point(client)
         say(READY_LINE)
         book = evaluate(client, args.episodes, stop, idle_limit(args.idle_timeout),
-                        EpisodeLog(args.keep_episodes, stream))
+                        EpisodeLog(args.keep_episodes, stream), counts_after)
         info = client.info
         account = (client.lost_frames, client.lost, client.before_join,
                    client.rejected.as_dict())

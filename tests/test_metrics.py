@@ -64,3 +64,19 @@ def test_episodes_joined_midway_are_not_counted() -> None:
     for frame in frames[2:]:          # joined after episode 0 started
         tracker.add(frame)
     assert [r.episode for r in tracker.records] == [1]
+
+
+def test_episodes_that_ended_before_the_start_point_are_not_counted() -> None:
+    frames = scripted_run()
+    first_end = next(f for f in frames if f.state.events and any(
+        e["kind"] == "episode_end" for e in f.state.events))
+    for after, counted, left_out in ((first_end.tick, [1], 1), (first_end.tick - 1, [0, 1], 0)):
+        tracker = EpisodeTracker(n_targets=2, counts_after=(first_end.run, after))
+        for frame in frames:
+            tracker.add(frame)
+        assert [r.episode for r in tracker.records] == counted
+        assert tracker.ended_before_start == left_out
+    other_run = EpisodeTracker(n_targets=2, counts_after=("another-run", 10**6))
+    for frame in frames:
+        other_run.add(frame)
+    assert [r.episode for r in other_run.records] == [0, 1]

@@ -58,6 +58,9 @@ class EpisodeLog:
         """The first :data:`KEPT_INTERRUPTED` interrupted episodes."""
         self.interrupted_per_run: Counter[str] = Counter()
         """Interrupted episodes per run id (every one)."""
+        self.ended_before_start = 0
+        """Finished episodes left out because they ended before the evaluation started
+        (:attr:`~agents.evaluation.metrics.EpisodeTracker.ended_before_start`)."""
 
     @property
     def episodes(self) -> int:
@@ -87,6 +90,7 @@ class EpisodeLog:
             self.add(record, run)
         for episode in tracker.interrupted:
             self.add_interrupted(episode)
+        self.ended_before_start = tracker.ended_before_start
         for kept in (tracker.records, tracker.record_runs, tracker.interrupted):
             kept.clear()
         if finished and self.stream is not None:
@@ -107,7 +111,8 @@ class EpisodeLog:
     def report(self, runs: list[str]) -> dict[str, Any]:
         """The episode part of an evaluation report: :meth:`summary`, ``per_episode`` (and
         ``per_episode_left_out``), ``runs`` (a summary and the interrupted count per run id
-        in ``runs``, in order), ``interrupted`` (and ``interrupted_left_out``)."""
+        in ``runs``, in order), ``interrupted`` (and ``interrupted_left_out``),
+        ``ended_before_start``."""
         report = self.summary()
         report["per_episode"] = [asdict(r) for _, r in self.kept]
         report["per_episode_left_out"] = self.episodes - len(self.kept)
@@ -117,4 +122,5 @@ class EpisodeLog:
         report["interrupted"] = [asdict(i) for i in self.interrupted]
         report["interrupted_left_out"] = (sum(self.interrupted_per_run.values())
                                           - len(self.interrupted))
+        report["ended_before_start"] = self.ended_before_start
         return report

@@ -10,6 +10,11 @@ changes (the server restarted) or ``seq`` skips (frames lost for good), every ep
 progress is closed as an :class:`InterruptedEpisode` (``cause`` ``new_run`` or
 ``lost_frames``): it is reported, never counted as a finished episode. Each finished
 episode's run is in :attr:`EpisodeTracker.record_runs`.
+
+``counts_after=(run, tick)`` counts only the episodes that end after that tick of that run
+(an evaluator's start: frames up to it came from the server's history, flown before it
+started, perhaps by another policy); those that ended before are only counted in
+:attr:`EpisodeTracker.ended_before_start`. Episodes of later runs all count.
 """
 
 from __future__ import annotations
@@ -65,8 +70,12 @@ class InterruptedEpisode:
 class EpisodeTracker:
     """Feeds on frames and collects an :class:`EpisodeRecord` per finished episode."""
 
-    def __init__(self, n_targets: int) -> None:
+    def __init__(self, n_targets: int, counts_after: tuple[str, int] | None = None) -> None:
         self.n_targets = n_targets
+        self.counts_after = counts_after
+        """``(run, tick)``: episodes of ``run`` ending at ``tick`` or before are not counted."""
+        self.ended_before_start = 0
+        """Finished episodes not counted because they ended by :attr:`counts_after`."""
         self.records: list[EpisodeRecord] = []
         self.record_runs: list[str] = []
         """The run of each of :attr:`records`."""
@@ -110,10 +119,19 @@ class EpisodeTracker:
                 episode = int(state.episode[world])
                 if self._seen_start.get(world) != episode:
                     continue  # started before we joined
-                finished.append(self._close(world, episode, event))
+                record = self._close(world, episode, event)
+                if self._before_start(frame):
+                    self.ended_before_start += 1
+                else:
+                    finished.append(record)
         self.records.extend(finished)
         self.record_runs.extend([frame.run] * len(finished))
         return finished
+
+    def _before_start(self, frame: Frame) -> bool:
+        """Whether ``frame`` is at or before :attr:`counts_after`."""
+        return (self.counts_after is not None and frame.run == self.counts_after[0]
+                and frame.tick <= self.counts_after[1])
 
     def _close(self, world: int, episode: int, event: dict[str, Any]) -> EpisodeRecord:
         arrivals, detected = int(event["arrivals"]), int(event["detected_uavs"])
