@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import json
 import os
 import socket
@@ -106,16 +107,44 @@ class RouterStartError(ConnectionError):
     """A router-mode session could not be opened (busy port, bad TLS files, ...)."""
 
 
+def _busy(endpoints: list[str]) -> int | None:
+    """The port of the first ``tcp``/``tls`` endpoint that cannot be bound (in use), if any."""
+    for endpoint in endpoints:
+        protocol, _, address = endpoint.partition("/")
+        host, _, port = address.split("#")[0].rpartition(":")
+        if protocol not in ("tcp", "tls") or not port.isdigit():
+            continue
+        try:
+            with socket.socket(socket.AF_INET6 if ":" in host.strip("[]") else socket.AF_INET
+                               ) as probe:
+                probe.bind((host.strip("[]"), int(port)))
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                return int(port)
+    return None
+
+
+def port_hint(port: int) -> str:
+    """How to pick another port than ``port``, which is in use."""
+    return (f"port {port} is in use by another process (another server?): listen on another "
+            f"with --listen tcp/127.0.0.1:PORT or {LISTEN_ENV}=tcp/127.0.0.1:PORT, and "
+            f"connect clients with --connect or {CONNECT_ENV} (acs-up moves compose.yaml's "
+            f"servers with --port 7447=PORT)")
+
+
 def open_router(listen: str | list[str] | None = None,
                 connect: str | list[str] | None = None,
                 zenoh_options: ZenohOptions | None = None) -> zenoh.Session:
-    """Open a router-mode session (what a server, or a standalone router, uses)."""
+    """Open a router-mode session (what a server, or a standalone router, uses); a busy
+    port's error says how to pick another."""
     config = session_config("router", listen=listen, connect=connect,
                             zenoh_options=zenoh_options)
     try:
         return close_at_exit(zenoh.open(config))
     except zenoh.ZError as exc:
-        raise RouterStartError(clean_error(exc)) from None
+        port = _busy(configured_endpoints(config, "listen/endpoints", "router"))
+        hint = "" if port is None else f"; {port_hint(port)}"
+        raise RouterStartError(clean_error(exc) + hint) from None
 
 
 class RouterUnreachableError(ConnectionError):

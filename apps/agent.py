@@ -109,6 +109,9 @@ class ScriptedPolicy:
         return self.policy.act(frame.state.obs)
 
 
+SPEED_RANGE_REFUSAL = "speed range differs"
+"""What a checkpoint's refusal of the engine's speed range says (``check_compatible``)."""
+
 POLICIES: dict[str, Callable[[EngineInfo], FramePolicy]] = {
     "greedy": lambda info: ScriptedPolicy(GreedyPolicy(info)),
     "planner": RadarAwarePlanner,
@@ -323,10 +326,15 @@ def make_policy(args: argparse.Namespace, client: Client,
         log.info("flying %s with %s (%s)", list(info.agents), args.checkpoint, external.algo)
         return external
     if args.checkpoint is not None:
-        policy = LearnedPolicy.from_checkpoint(args.checkpoint, info,
-                                               clamp_speed=args.clamp_speed,
-                                               noise_std=args.noise,
-                                               rng=rng)
+        try:
+            policy = LearnedPolicy.from_checkpoint(args.checkpoint, info,
+                                                   clamp_speed=args.clamp_speed,
+                                                   noise_std=args.noise, rng=rng)
+        except CheckpointError as exc:
+            if SPEED_RANGE_REFUSAL not in str(exc):
+                raise
+            raise CheckpointError(f"{exc}; --clamp-speed (acs-agent, acs-eval) flies it "
+                                  "anyway, its speeds clipped into the engine's range") from None
         log.info("flying %s with %s (%s)", list(info.agents), args.checkpoint,
                  policy.learner.algo)
         return policy

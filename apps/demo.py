@@ -19,13 +19,16 @@ status 2"); 130 after Ctrl-C; 0 when every child ended well and the report is wr
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any, NamedTuple
 
 from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from agents.pilots.shipped import shipped_policy
 from apps.flight_flags import add_flight_arguments, flight_argv
+from launch.atomic import write_json_atomic
 from launch.cli import add_out, command_parser, non_negative_int, positive_int
 from launch.output import say
 from launch.stack import AGENT, EVALUATOR, VISUALISER, ServerSpec, Stack
@@ -44,8 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=positive_int, default=5, help="episodes to fly")
     p.add_argument("--worlds", type=positive_int, default=1, help="K batched worlds of the server")
     p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the layouts")
-    add_out(p, "the report (demo-eval.json) and the recording (demo.rrd): a folder",
-            Path("runs"))
+    add_out(p, "the report (demo-eval.json) and the recording (demo.rrd): a folder "
+            "(default: runs/ for the shipped policy, runs/demo-NAME/ for another)")
     p.add_argument("--record", action=argparse.BooleanOptionalAction, default=True,
                    help="write a Rerun recording")
     p.add_argument("--policy", default=None,
@@ -61,18 +64,54 @@ SCRIPTED = ("greedy", "planner")
 """``--policy`` values that name a scripted policy of ``acs-agent`` rather than a checkpoint."""
 
 
-def agent_arguments(policy: str | None, scenario: str, agents: int) -> list[str]:
-    """``acs-agent``'s arguments: a checkpoint, or the scripted policy to fly."""
+RUNS = Path("runs")
+"""Where the outputs go without ``--out`` (the shipped policy's; others in a subfolder)."""
+
+
+class Choice(NamedTuple):
+    """The policy a demo flies."""
+
+    agent: list[str]
+    """``acs-agent``'s arguments: a checkpoint, or ``--policy`` and a scripted one."""
+    name: str
+    """Its name in the table and in the default output folder."""
+    shipped: bool
+    """Whether it is the policy shipped for the task (the default)."""
+
+
+def checkpoint_name(path: Path) -> str:
+    """A checkpoint's name: its folder for a ``policy.pt``, else the file's stem."""
+    return path.parent.name if path.name == "policy.pt" and path.parent.name else path.stem
+
+
+def choose_policy(policy: str | None, scenario: str, agents: int) -> Choice:
+    """The policy ``--policy`` asks for: a scripted one, a checkpoint, or the shipped one
+    (the greedy one, said on stderr, where none is shipped for the task)."""
     if policy in SCRIPTED:
-        return ["--policy", policy]
+        return Choice(["--policy", policy], policy, False)
     if policy is not None:
-        return [policy]
+        return Choice([policy], checkpoint_name(Path(policy)), False)
     shipped = shipped_policy(scenario, agents)
     if shipped is not None:
-        return [str(shipped)]
+        return Choice([str(shipped)], checkpoint_name(Path(shipped)), True)
     print(f"acs-demo: no trained policy shipped for {scenario} with {agents} UAVs "
           "(policies/best.json); flying the greedy scripted policy", file=sys.stderr)
-    return []
+    return Choice(["--policy", "greedy"], "greedy", False)
+
+
+def describe(choice: Choice, task: str) -> str:
+    """The line saying what flies."""
+    if choice.agent[0] == "--policy":
+        return f"acs-demo: flying the scripted {choice.name} policy on {task}"
+    kind = "the shipped policy" if choice.shipped else "the policy"
+    return f"acs-demo: flying {kind} {choice.agent[0]} on {task}"
+
+
+def policy_entry(choice: Choice) -> dict[str, Any]:
+    """The report's ``policy``: the checkpoint or the scripted policy that flew."""
+    if choice.agent[0] == "--policy":
+        return {"scripted": choice.name}
+    return {"checkpoint": choice.agent[0], "name": choice.name, "shipped": choice.shipped}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,12 +120,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.policy not in (None, *SCRIPTED) and not Path(args.policy).exists():
         print(f"acs-demo: error: no checkpoint {args.policy}", file=sys.stderr)
         return 2
-    policy = agent_arguments(args.policy, args.scenario, args.agents)
-    if policy and policy[0] != "--policy":
+    choice = choose_policy(args.policy, args.scenario, args.agents)
+    policy = list(choice.agent)
+    if policy[0] != "--policy":
         policy += flight_argv(args)
+    out = args.out or (RUNS if choice.shipped else RUNS / f"demo-{choice.name}")
     options = zenoh_options(args)
-    args.out.mkdir(parents=True, exist_ok=True)
-    report, recording = args.out / "demo-eval.json", args.out / "demo.rrd"
+    out.mkdir(parents=True, exist_ok=True)
+    report, recording = out / "demo-eval.json", out / "demo.rrd"
+    task = f"{Path(args.scenario).stem}, {args.agents} agents"
+    say(describe(choice, task))
     stack = Stack(SIM, options.argv(), zenoh_options=options)
     failure = None
     with stack:
@@ -94,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
             stack.start_server(ServerSpec(args.scenario, args.agents, args.worlds, args.seed))
             evaluator = stack.start_client("evaluator", EVALUATOR, "--episodes",
                                            str(args.episodes), "--out", str(report),
+                                           "--label", f"{choice.name} on {task}",
                                            "--log-level", "INFO", ready=True)
             if args.record:
                 stack.start_client("visualiser", VISUALISER, "--out", str(recording),
@@ -105,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
             failure = INTERRUPTED
         except (RuntimeError, TimeoutError) as exc:
             failure = str(exc)
+    if failure is None and report.exists():
+        write_json_atomic(report, {**json.loads(report.read_text()),
+                                   "policy": policy_entry(choice)})
     return conclude(failure, stack.procs, report, recording if args.record else None)
 
 

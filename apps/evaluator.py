@@ -60,6 +60,7 @@ from launch.cli import (
     add_sim,
     command_parser,
     idle_limit,
+    non_negative_float,
     non_negative_int,
     positive_int,
 )
@@ -84,18 +85,43 @@ def start_point(client: Client) -> tuple[str, int] | None:
     return frame.run, frame.tick
 
 
+class Progress:
+    """A line on stderr every ``every_s`` seconds (never for None) saying how far it is."""
+
+    def __init__(self, every_s: float | None, episodes: int | None) -> None:
+        self.every_s = every_s
+        self.episodes = episodes
+        self._next = time.monotonic() + (every_s or 0.0)
+
+    def maybe(self, book: EpisodeLog) -> None:
+        """Print the line if it is time."""
+        if self.every_s is None or time.monotonic() < self._next:
+            return
+        self._next = time.monotonic() + self.every_s
+        of = "" if self.episodes is None else f" of {self.episodes}"
+        text = f"acs-evaluator: {book.episodes}{of} episodes"
+        if book.episodes:
+            totals = book.total.summary()
+            text += (f" (success {100 * totals['success_rate']:.1f} %, "
+                     f"{totals['steps_per_episode']:.1f} steps per episode)")
+        say(text, sys.stderr)
+
+
 def evaluate(client: Client, episodes: int | None, stop: threading.Event,
              idle_timeout_s: float | None, book: EpisodeLog | None = None,
-             counts_after: tuple[str, int] | None = None) -> EpisodeLog:
+             counts_after: tuple[str, int] | None = None,
+             progress_s: float | None = None) -> EpisodeLog:
     """Collect episodes from the frame stream into ``book`` (a new :class:`EpisodeLog` if
     None) until a limit, a stop, or silence; return it. Episodes ending by ``counts_after``
-    (``(run, tick)``) are not counted."""
+    (``(run, tick)``) are not counted; with ``progress_s``, a progress line that often."""
     book = EpisodeLog() if book is None else book
     tracker = EpisodeTracker(client.info.engine.n_targets, counts_after)
     heap = HeapRelease()
+    progress = Progress(progress_s, episodes)
     last_frame = time.monotonic()
     while not stop.is_set() and (episodes is None or book.episodes < episodes):
         heap.maybe()
+        progress.maybe(book)
         try:
             frame = client.next_frame(timeout_s=0.25)
         except IncompatibleRunError as exc:
@@ -145,6 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes-jsonl", type=Path, default=None, metavar="FILE",
                    help="also write every finished episode to FILE, one JSON line each")
     p.add_argument("--label", default=None, help="row label of the Markdown table")
+    p.add_argument("--progress", type=non_negative_float, default=0.0, metavar="SECONDS",
+                   help="print how many episodes are done on stderr every this many "
+                   "seconds; 0: never (a line per episode at --log-level INFO)")
     p.add_argument("--from-history", action="store_true",
                    help="also count the episodes that had ended before it started, as far "
                    "back as the server's history holds (default: only those that end after)")
@@ -184,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
         counts_after = None if args.from_history else start_point(client)
         say(READY_LINE)
         book = evaluate(client, args.episodes, stop, idle_limit(args.idle_timeout),
-                        EpisodeLog(args.keep_episodes, stream), counts_after)
+                        EpisodeLog(args.keep_episodes, stream), counts_after,
+                        args.progress or None)
         info = client.info
         account = (client.lost_frames, client.lost, client.before_join,
                    client.rejected.as_dict())

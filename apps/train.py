@@ -6,10 +6,12 @@
 Starts three processes talking over Zenoh on a free loopback endpoint: the server
 (``acs-server`` with ``--worlds K``), the trainer (``acs-trainer``) and the agent
 (``acs-agent --train``, acting with the trainer's published weights and exploration noise).
-A progress bar shows episodes, mean reward, arrivals, detections and updates/s from the
-trainer's JSON progress lines, which are also kept in ``OUT/progress.jsonl``. Ctrl-C (or
-SIGTERM) stops everything cleanly; the trainer writes its last checkpoint first. If any child
-dies (the trainer included: killed, or exiting non-zero), everything is stopped and
+A progress bar (on a terminal; elsewhere, or with ``--no-bar``, a line per checkpoint) shows
+episodes, mean reward, arrivals, detections and updates/s from the trainer's JSON progress
+lines, which are also kept in ``OUT/progress.jsonl``; at the end it says in words what the
+run did, where the checkpoint is and what to run next (``acs-eval``, ``acs-demo --policy``).
+Ctrl-C (or SIGTERM) stops everything cleanly; the trainer writes its last checkpoint first.
+If any child dies (the trainer included: killed, or exiting non-zero), everything is stopped and
 ``acs-train`` exits 1 naming it and how it ended ("the trainer was killed by SIGKILL").
 
 Acting is paced to learning (``acs-trainer --pace``): once updates run, the agent waits for
@@ -20,10 +22,13 @@ so the update-to-tick ratio of the hyperparameters holds where updates are slowe
 (``action_repeat``, ``shield_margin_m``, ``homing_m``, ...: docs/training.md).
 ``--device cuda`` (or ``auto``) runs the trainer's learner on the GPU (``acs-trainer``).
 
-``OUT`` (default ``runs/<scenario>-<algo>-<agents>a-s<seed>``) receives ``policy.pt`` (and its
+``OUT`` (default ``runs/train``, where ``acs-trainer``, compose's ``train`` profile and the
+``eval`` profile's ``ACS_CHECKPOINT`` default look too) receives ``policy.pt`` (and its
 ``policy.pt.json`` sidecar), ``command.txt`` (the exact command line), ``hparams.json`` (and
 ``flight.json`` when a flight option is set), and the logs of each process (``server.log``,
-``trainer.log``, ``agent.log``).
+``trainer.log``, ``agent.log``). A new run into a folder that holds a checkpoint replaces it
+(it says so at the start, and succeeds only if it writes its own): give each run its own
+``--out`` to keep them all.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import IO, Any
 
@@ -60,6 +66,8 @@ from launch.stack import AGENT, TRAINER, ServerSpec, Stack
 from launch.watch import ChildExit, first_exit
 
 SIM = "train"
+DEFAULT_OUT = Path("runs/train")
+"""Default ``--out``: the folder ``acs-trainer`` and compose's profiles use too."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -78,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stop after this many updates")
     p.add_argument("--seed", type=non_negative_int, default=0,
                    help="seed of the networks, the noise and the layouts")
-    add_out(p, "the run folder (default: runs/<scenario>-<algo>-<agents>a-s<seed>)")
+    add_out(p, "the run folder (OUT/policy.pt)", DEFAULT_OUT)
     p.add_argument("--resume", type=Path, default=None, help="continue from this checkpoint")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="set a hyperparameter or a flight option (repeatable)")
@@ -89,8 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pace", action=argparse.BooleanOptionalAction, default=True,
                    help="pace the agent's acting to the updates (--no-pace: let it act as "
                    "fast as the server steps; the trainer then drops owed updates)")
-    p.add_argument("--bar", action=argparse.BooleanOptionalAction, default=True,
-                   help="show a progress bar (--no-bar: a line per checkpoint instead)")
+    p.add_argument("--bar", action=argparse.BooleanOptionalAction, default=None,
+                   help="show a progress bar (default: when stderr is a terminal; --no-bar: "
+                   "a line per checkpoint instead)")
     add_device(p)   # the trainer's
     add_zenoh_arguments(p)   # given to every child process
     return p
@@ -191,7 +200,10 @@ def follow(output: TrainerOutput, others: dict[str, subprocess.Popen], minutes: 
 
 
 def _show(progress: tqdm, line: dict[str, Any], total: int) -> None:
-    """Move the bar to the line's elapsed time and show its numbers."""
+    """Move the bar to the line's elapsed time and show its numbers (a line without them,
+    such as a checkpoint's, leaves the bar as it is)."""
+    if "elapsed_s" not in line:
+        return
     progress.n = min(total, int(line.get("elapsed_s", 0)))
     progress.set_postfix(ep=line.get("episodes"), reward=line.get("mean_reward"),
                          arrivals=line.get("arrivals"), detected=line.get("detections"),
@@ -200,7 +212,9 @@ def _show(progress: tqdm, line: dict[str, Any], total: int) -> None:
 
 
 def run(args: argparse.Namespace, out: Path, settings: RunSettings) -> int:
-    """Start the three processes, follow the trainer, stop everything."""
+    """Start the three processes, follow the trainer, stop everything; the exit status (0
+    only with a checkpoint written by this run)."""
+    started = time.time()
     options = zenoh_options(args)
     stack = Stack(SIM, options.argv(), zenoh_options=options)
     output: TrainerOutput | None = None
@@ -222,7 +236,7 @@ def run(args: argparse.Namespace, out: Path, settings: RunSettings) -> int:
             if not ended.ok:
                 said = "" if last is None else f"; its last progress line: {json.dumps(last)}"
                 raise RuntimeError(f"{ended}{said}")
-            say(f"acs-train: finished: {json.dumps(last)}")
+            say(f"acs-train: finished: {summary(last)}")
     except KeyboardInterrupt:
         print("acs-train: interrupted; stopping (the trainer saves its checkpoint)",
               file=sys.stderr)
@@ -236,9 +250,35 @@ def run(args: argparse.Namespace, out: Path, settings: RunSettings) -> int:
         for log in logs.values():
             log.close()
     checkpoint = out / "policy.pt"
-    print(f"acs-train: checkpoint {checkpoint}" if checkpoint.exists()
-          else "acs-train: no checkpoint written")
-    return 0 if checkpoint.exists() and not failed else 1
+    if not checkpoint.exists() or checkpoint.stat().st_mtime < started:
+        print("acs-train: no checkpoint written")
+        return 1
+    print(f"acs-train: checkpoint {checkpoint}")
+    if not failed:
+        say(next_steps(checkpoint))
+    return 1 if failed else 0
+
+
+def summary(last: dict[str, Any] | None) -> str:
+    """The trainer's last progress line in words."""
+    if last is None:
+        return "the trainer printed no progress"
+    words = [f"{last.get('updates', 0)} updates in {last.get('elapsed_s', 0):.0f} s"]
+    if last.get("updates_per_s") is not None:
+        words[0] += f" ({last['updates_per_s']:.1f}/s)"
+    if last.get("episodes"):
+        words.append(f"{last['episodes']} training episodes, the last ones with a mean reward "
+                     f"of {last.get('mean_reward', float('nan')):.1f}, "
+                     f"{last.get('arrivals', float('nan')):.2f} arrivals and "
+                     f"{last.get('detections', float('nan')):.2f} UAVs detected per episode")
+    return "; ".join(words)
+
+
+def next_steps(checkpoint: Path) -> str:
+    """What to run next with the checkpoint a run wrote."""
+    return (f"next: acs-eval {checkpoint} --episodes 100     (its metrics over 100 episodes)\n"
+            f"      acs-demo --policy {checkpoint}           (watch it fly: runs/ gets the "
+            "report and a recording)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -250,8 +290,12 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError, KeyError) as exc:
         print(f"acs-train: error: {exc}", file=sys.stderr)
         return 2
-    out = args.out or Path(f"runs/{Path(args.scenario).stem}-{args.algo}-{args.agents}a-"
-                           f"s{args.seed}")
+    out = args.out
+    if args.bar is None:
+        args.bar = sys.stderr.isatty()
+    if (out / "policy.pt").exists() and args.resume is None:
+        print(f"acs-train: {out} holds the checkpoint of an earlier run; this run replaces "
+              "it (--out gives another folder, --resume continues it)", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
     raw = sys.argv[1:] if argv is None else argv
     (out / "command.txt").write_text(shlex.join(["acs-train", *raw]) + "\n")

@@ -8,10 +8,14 @@
                                    # (the secured main job: acs-secure init secure)
 
 Same command lines and environment as the containers; other services' host names map to
-127.0.0.1. Services start in ``depends_on`` order, waiting on health checks where the
-condition is ``service_healthy``. ``--zenoh-config`` and ``--zenoh-cfg`` are added to every
-service's command and health check (after its own, so they win). Each line of output is
-prefixed with its service name. If a service fails (non-zero exit), or on Ctrl-C / SIGTERM,
+127.0.0.1, and so does a container's ``0.0.0.0``: the servers listen on loopback only, unless
+``--all-interfaces`` keeps them listening on every interface as the containers do (plain TCP
+to the whole network: docs/deploy.md and docs/security.md say when and how). ``--port
+7447=PORT`` moves the servers to another port (one in use, a second deployment).
+Services start in ``depends_on`` order, waiting on health checks where the condition is
+``service_healthy``. ``--zenoh-config`` and ``--zenoh-cfg`` are added to every service's
+command and health check (after its own, so they win). Each line of output is prefixed with
+its service name. If a service fails (non-zero exit), or on Ctrl-C / SIGTERM,
 every service is stopped.
 """
 
@@ -166,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--until", default=None, help="stop everything when this service exits")
     p.add_argument("--port", action="append", default=[], metavar="OLD=NEW",
                    help="run with port OLD remapped to NEW (repeatable)")
+    p.add_argument("--all-interfaces", action="store_true",
+                   help="listen on every interface where compose.yaml says 0.0.0.0 (default: "
+                   "loopback only)")
     add_zenoh_arguments(p)
     return p
 
@@ -176,7 +183,8 @@ def main(argv: list[str] | None = None) -> int:
     files = args.file or [Path("compose.yaml")]
     try:
         env = project_environment(files[0], _env_overrides(args.env))
-        services = load_services(files, args.profile, _port_map(args.port), env)
+        services = load_services(files, args.profile, _port_map(args.port), env,
+                                 args.all_interfaces)
         if args.until is not None and args.until not in {s.name for s in services}:
             raise ComposeError(f"--until names {args.until!r}, which is not a running service")
         for spec in services:

@@ -2,8 +2,11 @@
 
 compose.yaml stays the one source of truth for the service graph: a service's command,
 environment, health check, ``depends_on`` and profiles are taken as written; only host names
-of other services are mapped to loopback (``tcp/server:7447`` -> ``tcp/127.0.0.1:7447``) and,
-on request, ports are remapped (so tests can run beside a real deployment).
+of other services are mapped to loopback (``tcp/server:7447`` -> ``tcp/127.0.0.1:7447``), so
+is a container's "every interface" (``tcp/0.0.0.0:7447`` -> ``tcp/127.0.0.1:7447``: a
+process on the host would otherwise serve plain TCP to the whole network) unless
+``all_interfaces`` is asked for, and, on request, ports are remapped (so tests can run beside
+a real deployment).
 
 Several files merge as ``docker compose -f A -f B`` merges them (:func:`merge`): a later file's
 service settings override an earlier one's (``acs-secure init`` writes such an override).
@@ -73,9 +76,15 @@ def _duration(text: Any) -> float:
     return sum(float(v) * scale[u] for v, u in parts)
 
 
-def _mapper(services: list[str], ports: dict[int, int]):
-    """A function rewriting service host names to 127.0.0.1 and remapping ports."""
-    hosts = "|".join(re.escape(s) for s in sorted(services, key=len, reverse=True))
+ALL_INTERFACES = "0.0.0.0"
+"""The address a container listens on; mapped to loopback unless all interfaces are asked."""
+
+
+def _mapper(services: list[str], ports: dict[int, int], all_interfaces: bool = False):
+    """A function rewriting service host names (and, unless ``all_interfaces``,
+    :data:`ALL_INTERFACES`) to 127.0.0.1 and remapping ports."""
+    names = list(services) if all_interfaces else [*services, ALL_INTERFACES]
+    hosts = "|".join(re.escape(s) for s in sorted(names, key=len, reverse=True))
     host_re = re.compile(rf"(?<=/)(?:{hosts})(?=:\d)") if hosts else None
 
     def rewrite(text: str) -> str:
@@ -218,10 +227,12 @@ def load_document(path: ComposeFiles, env: Mapping[str, str] | None = None) -> d
 
 def load_services(path: ComposeFiles, profiles: list[str] | None = None,
                   ports: dict[int, int] | None = None,
-                  env: Mapping[str, str] | None = None) -> list[ServiceSpec]:
+                  env: Mapping[str, str] | None = None,
+                  all_interfaces: bool = False) -> list[ServiceSpec]:
     """The services of ``path`` (one file or several, merged) active for ``profiles`` (none
     given: ``COMPOSE_PROFILES``), in dependency order; ``env`` defaults to
-    :func:`project_environment` of the first file."""
+    :func:`project_environment` of the first file. Listening on every interface stays so
+    only with ``all_interfaces`` (else loopback)."""
     env = project_environment(_files(path)[0]) if env is None else env
     services = load_document(path, env).get("services") or {}
     if not services:
@@ -229,7 +240,7 @@ def load_services(path: ComposeFiles, profiles: list[str] | None = None,
     chosen = active_profiles(profiles, env)
     active = {name: s for name, s in services.items()
               if not s.get("profiles") or "*" in chosen or set(s["profiles"]) & chosen}
-    rewrite = _mapper(list(services), ports or {})
+    rewrite = _mapper(list(services), ports or {}, all_interfaces)
     specs: dict[str, ServiceSpec] = {}
     for name, s in active.items():
         command = s.get("command")

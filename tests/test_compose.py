@@ -89,9 +89,11 @@ def test_loader_maps_hosts_and_ports_and_orders_dependencies() -> None:
     agent = next(s for s in services if s.name == "agent")
     assert agent.environment["ACS_ZENOH_CONNECT"] == "tcp/127.0.0.1:17447"
     server = next(s for s in services if s.name == "server")
-    assert "tcp/0.0.0.0:17447" in server.command
+    assert "tcp/127.0.0.1:17447" in server.command   # a container's 0.0.0.0: loopback here
     assert server.healthcheck is not None and "tcp/127.0.0.1:17447" in \
         server.healthcheck.command
+    everywhere = load_services(COMPOSE, ports={7447: 17447}, all_interfaces=True)
+    assert "tcp/0.0.0.0:17447" in next(s for s in everywhere if s.name == "server").command
 
 
 def test_loader_refuses_broken_graphs(tmp_path: Path) -> None:

@@ -270,7 +270,7 @@ def test_acs_demo_evaluates_an_exported_actor_and_refuses_one_that_does_not_fit(
                             text=True, timeout=180)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     report = json.loads((tmp_path / "ok" / "demo-eval.json").read_text())
-    assert report["episodes"] == 2 and "| wargame, 3 agents | 2 |" in result.stdout
+    assert report["episodes"] == 2 and "| actor on wargame, 3 agents | 2 |" in result.stdout
 
     wrong = write_actor(tmp_path / "wrong.ts", info, v_min=1.0)
     demo[2] = str(wrong)
