@@ -1,35 +1,59 @@
 """``acs-replay``: open a recording in the Rerun viewer, or check it.
 
     acs-replay runs/battle.rrd             # start the viewer on it; scrub the tick timeline
+    acs-replay runs/battle.rrd --web       # no display: the web viewer on http://127.0.0.1:9090
     acs-replay runs/battle.rrd --verify    # `rerun rrd verify`: is the file complete and valid?
     acs-replay runs/battle.rrd --summary   # entities, ticks and components, as text
 
-The viewer and ``rerun`` commands run with Rerun's analytics disabled unless ``--analytics``.
-``--verify`` checks that every message of the file decodes and loads; it does not ask for an
-RRD footer, which ``acs-viz`` writes only with ``--footer``. Its exit status is the
-``rerun`` binary's: non-zero when the file is not a valid recording.
+A recording ``acs-viz`` cut into parts (``NAME.2.rrd``, ``NAME.3.rrd``... beside ``NAME.rrd``)
+is opened, verified and summarised with all its parts. The viewer needs a display: where
+there is none (no ``DISPLAY``, ``WAYLAND_DISPLAY`` or ``WAYLAND_SOCKET``) it says so and
+exits 2, pointing to ``--web``, ``--summary`` and ``--verify``. The viewer's own server and
+the web viewer listen on loopback only (``--bind 127.0.0.1``): from another machine, forward
+the port (``ssh -L 9090:127.0.0.1:9090 HOST``). The viewer and ``rerun`` commands run with
+Rerun's analytics disabled unless ``--analytics``.
+
+``--verify`` is ``rerun rrd verify`` on every part: every message decodes and loads, and
+the RRD footer is there and well formed (a file written with ``acs-viz --no-footer`` has
+none: ``rerun rrd verify --check-footers false FILE`` checks the rest). Its exit status is
+the ``rerun`` binary's: non-zero when a file is not a valid recording.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 from agents.viz.analytics import disable_rerun_analytics
-from agents.viz.readback import read_recording, summary
+from agents.viz.parts import recording_parts
+from agents.viz.readback import NotARecordingError, read_recording, summary
 from launch.cli import command_parser
+from launch.output import say
 
 RUN_RERUN_CLI = "import sys; from rerun_cli.__main__ import main; sys.exit(main())"
 """Runs the wheel's ``rerun`` binary and exits with its status (``python -m rerun_cli`` of
 rerun-sdk 0.41 drops the status and always exits 0, so a failed verify would pass)."""
+LOOPBACK = ("--bind", "127.0.0.1")
+"""Where the viewer's servers listen (Rerun's own default is every interface)."""
+WEB_URL = "http://127.0.0.1:9090"
+"""Where ``--web`` serves the web viewer (Rerun's default port)."""
+DISPLAY_VARIABLES = ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
+"""Any of these set means a native window can open (on Linux)."""
 
 
 def rerun_command(*args: str) -> list[str]:
     """The bundled ``rerun`` command line with ``args`` (the wheel's own binary), exiting
     with the binary's status."""
     return [sys.executable, "-c", RUN_RERUN_CLI, *args]
+
+
+def has_display() -> bool:
+    """Whether the native viewer can open a window here."""
+    return not sys.platform.startswith("linux") or any(os.environ.get(v)
+                                                       for v in DISPLAY_VARIABLES)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,9 +65,25 @@ def build_parser() -> argparse.ArgumentParser:
                         help="check the file with `rerun rrd verify` instead of opening it")
     action.add_argument("--summary", action="store_true",
                         help="print what the recording holds instead of opening it")
+    action.add_argument("--web", action="store_true",
+                        help=f"serve the web viewer on {WEB_URL} (loopback) instead of opening "
+                        "a window")
     p.add_argument("--analytics", action="store_true",
                    help="let Rerun collect its anonymous usage analytics (off by default)")
     return p
+
+
+def print_summaries(parts: list[Path]) -> int:
+    """Print each part's summary; 1 (saying why) if one is not a recording."""
+    for path in parts:
+        try:
+            text = summary(read_recording(path))
+        except NotARecordingError as exc:
+            print(f"acs-replay: error: {path} is not a Rerun recording ({exc})", file=sys.stderr)
+            return 1
+        if not say(text if len(parts) == 1 else f"== {path}\n{text}"):
+            return 0   # the reader (a pager, head) is gone: nothing more to print
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -54,18 +94,27 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if not args.analytics:
         disable_rerun_analytics()
+    parts = [str(p) for p in recording_parts(args.recording)]
     if args.summary:
-        print(summary(read_recording(args.recording)))
-        return 0
+        return print_summaries([Path(p) for p in parts])
     if args.verify:
-        return subprocess.call(rerun_command("rrd", "verify", "--check-footers", "false",
-                                             str(args.recording)))
-    return subprocess.call(rerun_command(str(args.recording)))
+        return subprocess.call(rerun_command("rrd", "verify", *parts))
+    if args.web:
+        print(f"acs-replay: serving the web viewer on {WEB_URL} (Ctrl-C stops it)", flush=True)
+        return subprocess.call(rerun_command("--web-viewer", *LOOPBACK, *parts))
+    if not has_display():
+        print(f"acs-replay: error: no display here ({', '.join(DISPLAY_VARIABLES)} unset), so "
+              f"the viewer cannot open a window: --web serves it on {WEB_URL} for a browser, "
+              "--summary prints what the recording holds, --verify checks it",
+              file=sys.stderr)
+        return 2
+    return subprocess.call(rerun_command(*LOOPBACK, *parts))
 
 
 EXIT_CODES = {0: "the viewer closed, the summary was printed, or the file verified",
-              1: "--verify: the file is not a valid recording (rerun's status)",
-              2: "bad flags or no such file"}
+              1: "--verify: a file is not a valid recording (rerun's status); --summary: a "
+                 "file is not a recording",
+              2: "bad flags, no such file, or no display for the viewer"}
 """What each exit status of ``acs-replay`` means."""
 
 

@@ -12,13 +12,14 @@ the recording, which stays complete and readable (``acs-replay --verify`` passes
 grows as ``NAME.rrd.partial`` and is renamed to ``NAME.rrd`` once closed, so a file under
 the asked name is always a finished recording (a killed visualiser leaves only the partial).
 
-The file is written without Rerun's RRD footer: the footer is a manifest of every chunk,
-which the SDK keeps in memory until the file is closed (20 and 65 MB a minute in two
-measured runs at K = 256), so a visualiser left running would grow without bound.
-``--footer`` writes one (faster random access) for bounded recordings. A file without a
-footer is still a valid RRD, which ``acs-replay`` (``--verify``, ``--summary``) and
-:mod:`agents.viz.readback` read; Rerun warns once, at start, that it will have none;
-``rerun rrd optimize FILE -o OUT`` writes a compacted copy with a footer after the fact.
+Every file ends with Rerun's RRD footer (``rerun rrd verify`` checks it): an index of every
+chunk, which the SDK keeps in memory until the file is closed. So that a visualiser left
+running stays bounded, a recording is cut into parts of ``--part-frames`` frames: once a part
+is full it is closed (with its footer) and renamed, and recording goes on into
+``NAME.2.rrd``, ``NAME.3.rrd``... along the same timeline (each part carries the static scene
+and the current layout again, and all parts share one recording id, so ``acs-replay NAME.rrd``
+opens them together as one recording). ``--no-footer`` writes one file without a footer
+and without parts (a valid RRD that ``rerun rrd verify --check-footers false`` accepts).
 
 A restarted server is a new run: its frames never join the old run's timeline. The recording
 of the old run is closed (and renamed), and the new run goes to ``NAME-<run>.rrd`` (a new
@@ -45,6 +46,7 @@ from agents.viz.analytics import disable_rerun_analytics
 from agents.viz.blueprint import build_blueprint
 from agents.viz.feed import DEFAULT_CAPACITY, FeedTimeoutError, MonitorFeed, ring_capacity
 from agents.viz.logger import RerunLogger
+from agents.viz.parts import part_path
 from agents.viz.recorder import (
     BATCH_BUDGET_BYTES,
     BATCH_WINDOW_S,
@@ -80,6 +82,10 @@ DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
 """Where ``--viewer`` streams to when no URL is given (a viewer started with ``rerun``)."""
 APPLICATION_ID = "acs-viz"
 """Rerun application id of every recording (the viewer matches blueprints by it)."""
+DEFAULT_PART_FRAMES = 10_000
+"""Default ``--part-frames``: about 15 MB of file for one world of the 3-UAV wargame; the
+footer's index grew the visualiser by about 20 MB over such a part and was freed when the
+part closed (docs/visualisation.md has the measurement)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -105,9 +111,13 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="SECONDS",
                    help="seconds frames are gathered before being logged together (more: "
                    "fewer, larger chunks; less: a livelier live view)")
-    p.add_argument("--footer", action="store_true",
-                   help="end the file with Rerun's RRD footer (faster random access; its "
-                   "manifest of every chunk is held in memory until the file is closed)")
+    p.add_argument("--footer", action=argparse.BooleanOptionalAction, default=True,
+                   help="end every file with Rerun's RRD footer, which rerun rrd verify "
+                   "checks (its index of the file's chunks is held in memory until the file "
+                   "is closed; --no-footer: one file, no footer, no parts)")
+    p.add_argument("--part-frames", type=positive_int, default=DEFAULT_PART_FRAMES,
+                   metavar="N", help="frames in one file before the next part begins "
+                   "(bounds the footer's index in memory)")
     p.add_argument("--nice", type=int_within(0, 19), default=10,
                    help="lower this process's CPU priority by this much (0: leave it)")
     p.add_argument("--analytics", action="store_true",
@@ -126,11 +136,13 @@ def segment_path(save: Path, run: str) -> Path:
     return save.with_name(f"{save.stem}-{run}{save.suffix}")
 
 
-def open_recording(args: argparse.Namespace, feed: MonitorFeed, run: str | None = None
+def open_recording(args: argparse.Namespace, feed: MonitorFeed, run: str | None = None,
+                   part: int = 1, recording_id: str | None = None
                    ) -> tuple[rr.RecordingStream, Path | None]:
     """A recording stream with its sinks (file and/or viewer) and the blueprint set; with
-    ``run``, the segment of a later run (docs above)."""
-    rec = rr.RecordingStream(APPLICATION_ID)
+    ``run``, the segment of a later run; with ``part`` above 1, a later part of a segment,
+    under its ``recording_id`` (docs above)."""
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
     rec.set_log_time_enabled(False)  # only the simulation's timelines: tick and sim_time
     rec.set_log_tick_enabled(False)
     rec.send_recording_name(f"acs/{feed.sim} world {args.world}"
@@ -140,12 +152,14 @@ def open_recording(args: argparse.Namespace, feed: MonitorFeed, run: str | None 
         save = args.out = default_save_path(feed.sim)
     if save is not None and run is not None:
         save = segment_path(save, run)
+    if save is not None:
+        save = part_path(save, part)
     sinks: list = []
     if save is not None:
         save.parent.mkdir(parents=True, exist_ok=True)
         sinks.append(rr.FileSink(partial_path(save),   # renamed to `save` once complete
                                  write_footer=args.footer))
-    if args.spawn:
+    if part == 1 and args.spawn:
         rec.spawn(connect=False)
     if args.viewer is not None or args.spawn:
         sinks.append(rr.GrpcSink(args.viewer or DEFAULT_VIEWER_URL))
@@ -155,25 +169,42 @@ def open_recording(args: argparse.Namespace, feed: MonitorFeed, run: str | None 
 
 class Segments:
     """The recordings of one ``acs-viz`` session, one per run (the recorder's
-    ``new_segment``): opening one finishes the file of the one before."""
+    ``new_segment``), each in parts (its ``new_part``): opening one finishes the file of the
+    one before."""
 
     def __init__(self, args: argparse.Namespace, feed: MonitorFeed) -> None:
         self.args, self.feed = args, feed
+        self.run: str | None = None
+        self.part = 1
         rec, save = open_recording(args, feed)
+        self.recording_id = rec.get_recording_id()
         self.first = RerunLogger(rec)
         self.saves: list[Path | None] = [save]
 
     def __call__(self, run: str) -> RerunLogger:
         """The logger of the segment of new run ``run`` (the old one is closed already)."""
         self.finish()
+        self.run, self.part = run, 1
         rec, save = open_recording(self.args, self.feed, run)
+        self.recording_id = rec.get_recording_id()
         self.saves.append(save)
         say(f"acs-viz: new run {run} of acs/{self.feed.sim}: recording it to "
             f"{save or 'the viewer'} (a new recording)", sys.stderr)
         return RerunLogger(rec)
 
+    def next_part(self) -> RerunLogger:
+        """The logger of the next part of the current segment (the current one is closed
+        already); the viewer sees the same recording go on."""
+        self.finish()
+        self.part += 1
+        rec, save = open_recording(self.args, self.feed, self.run, self.part,
+                                   self.recording_id)
+        self.saves.append(save)
+        log.info("recording part %d to %s", self.part, save or "the viewer")
+        return RerunLogger(rec)
+
     def finish(self) -> None:
-        """Rename the current segment's file to its final name (once it is closed)."""
+        """Rename the current file to its final name (once it is closed)."""
         save = self.saves[-1]
         if save is not None and partial_path(save).exists():
             replace_atomic(partial_path(save), save)
@@ -201,7 +232,9 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
         segments = Segments(args, feed)
         save = segments.saves[0]
         recorder = Recorder(feed.info, segments.first, world=args.world, new_segment=segments,
-                            max_batch=ring_capacity(frame_bytes, MAX_BATCH, BATCH_BUDGET_BYTES))
+                            max_batch=ring_capacity(frame_bytes, MAX_BATCH, BATCH_BUDGET_BYTES),
+                            new_part=segments.next_part if args.footer else None,
+                            part_frames=args.part_frames)
         try:
             tick = join(recorder, feed)
             print(f"acs-viz: following acs/{feed.sim}/monitor, world {args.world}, from tick "
@@ -221,7 +254,8 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
     say(f"acs-viz: logged {stats.logged} frames in {stats.batches} batches up to tick "
         f"{stats.last_tick}, {stats.dropped} dropped while behind ({feed.lost_frames} frames "
         f"not recoverable from the server's history), "
-        f"{stats.segments} run(s); {'saved ' + ', '.join(saved) if saved else 'done'}",
+        f"{stats.segments} run(s) in {stats.parts} part(s); "
+        f"{'saved ' + ', '.join(saved) if saved else 'done'}",
         sys.stderr)
     if failed is not None:
         say(f"acs-viz: error: {failed}", sys.stderr)

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from agents.pilots.shipped import shipped_policy
+from apps.replay import rerun_command
 
 pytestmark = pytest.mark.e2e  # every test here starts real processes
 
@@ -29,3 +30,7 @@ def test_demo_runs_the_main_job_and_leaves_a_report_and_a_recording(tmp_path: Pa
     verify = subprocess.run([str(BIN / "acs-replay"), str(tmp_path / "demo.rrd"), "--verify"],
                             capture_output=True, text=True, timeout=120)
     assert verify.returncode == 0, verify.stdout + verify.stderr
+    rerun = subprocess.run(rerun_command("rrd", "verify", str(tmp_path / "demo.rrd")),
+                           capture_output=True, text=True, timeout=120)   # footers checked
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    assert "write_footer=false" not in result.stderr   # Rerun's warning of a footerless file

@@ -1,6 +1,6 @@
-"""``acs-viz`` files: no RRD footer unless ``--footer`` (the footer's manifest of every chunk
-grows the visualiser's memory for as long as it records), and both kinds read back and
-verify; ``acs-replay --verify`` fails on a file that is not a recording."""
+"""``acs-viz`` files end with an RRD footer that ``rerun rrd verify`` accepts unless
+``--no-footer``; both kinds read back; ``acs-replay --verify`` fails on a file that is not a
+recording, and ``--summary`` says so without a traceback."""
 
 from __future__ import annotations
 
@@ -64,11 +64,10 @@ def env(tmp_path: Path) -> dict[str, str]:
     return dict(disabled_env(tmp_path / "rerun", dict(os.environ)))
 
 
-def test_without_footer_flag_the_file_has_none_and_still_reads_and_verifies(
-        tmp_path: Path, env: dict[str, str]) -> None:
+def test_by_default_the_file_ends_with_a_footer_rerun_verifies(tmp_path: Path,
+                                                                env: dict[str, str]) -> None:
     path = record(tmp_path)
-    assert verify(path, env=env) != 0                        # footers checked: none there
-    assert verify(path, "--check-footers", "false", env=env) == 0
+    assert verify(path, env=env) == 0                        # footers checked, as by default
     assert replay_verify(path) == 0
     with warnings.catch_warnings():
         warnings.simplefilter("error")                        # no "no footer" warning
@@ -77,14 +76,27 @@ def test_without_footer_flag_the_file_has_none_and_still_reads_and_verifies(
     assert ticks == set(range(TICKS + 1))
 
 
-def test_with_footer_flag_the_file_ends_with_a_footer(tmp_path: Path,
-                                                      env: dict[str, str]) -> None:
-    path = record(tmp_path, "--footer")
-    assert verify(path, env=env) == 0
-    assert replay_verify(path) == 0
+def test_without_a_footer_the_file_still_reads_and_verifies_leniently(
+        tmp_path: Path, env: dict[str, str]) -> None:
+    path = record(tmp_path, "--no-footer")
+    assert verify(path, env=env) != 0                        # footers checked: none there
+    assert verify(path, "--check-footers", "false", env=env) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        recording = read_recording(path)
+    assert f"/{paths.uav(0)}" in recording.entities
 
 
 def test_replay_verify_fails_on_a_file_that_is_not_a_recording(tmp_path: Path) -> None:
     bad = tmp_path / "bad.rrd"
     bad.write_bytes(b"RRF2" + bytes(range(200)))
     assert replay_verify(bad) != 0
+
+
+def test_replay_summary_of_a_file_that_is_not_a_recording_says_so(tmp_path: Path) -> None:
+    bad = tmp_path / "notes.rrd"
+    bad.write_text("# not a recording\n")
+    done = subprocess.run([sys.executable, "-m", "apps.replay", str(bad), "--summary"],
+                          capture_output=True, text=True, timeout=DEADLINE_S)
+    assert done.returncode == 1
+    assert "is not a Rerun recording" in done.stderr and "Traceback" not in done.stderr

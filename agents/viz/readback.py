@@ -2,8 +2,9 @@
 
 Used by the tests (to check a recording against the frames the server sent) and by
 ``acs-replay --summary``. Built on :class:`rerun.chunk.RrdReader`, whose stream reads files
-with or without an RRD footer (``acs-viz`` writes one only with ``--footer``; Rerun's warning
-that a file has none is not repeated here).
+with or without an RRD footer (``acs-viz --no-footer`` writes none; Rerun's warning that a
+file has none is not repeated here). A file that is not a recording raises
+:class:`NotARecordingError`.
 """
 
 from __future__ import annotations
@@ -50,11 +51,18 @@ class Recording:
     """Blueprint stores in the file (the embedded default blueprint)."""
 
 
+class NotARecordingError(ValueError):
+    """A file Rerun cannot read as a recording (its reason in the message)."""
+
+
 def read_recording(path: str | Path) -> Recording:
     """Read every chunk of the first recording store in ``path``."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=NO_FOOTER_WARNING)
-        reader = RrdReader(path)
+        try:
+            reader = RrdReader(path)
+        except RuntimeError as exc:   # what rerun raises for a file it cannot read
+            raise NotARecordingError(str(exc)) from None
     entities: dict[str, EntityData] = defaultdict(EntityData)
     for chunk in reader.stream().to_chunks():
         table = chunk.to_record_batch()

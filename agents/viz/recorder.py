@@ -14,6 +14,12 @@ counted in ``VizStats.malformed`` and skipped). Frames of a new run (the server 
 never go on the old run's timeline: the recorder closes the segment it was logging and asks
 ``new_segment(run)`` for the logger of a new one (the command line opens a new recording);
 without ``new_segment`` they are skipped (``VizStats.other_runs``).
+
+A long recording is cut into parts: once ``part_frames`` frames went to one logger, the
+recorder closes it and asks ``new_part()`` for the next one, which gets the static scene and
+the current layout again and goes on along the same timeline (the command line writes each
+part as a file of its own, with its footer, so the footer's index never covers more than a
+part; see ``acs-viz``).
 """
 
 from __future__ import annotations
@@ -69,6 +75,8 @@ class VizStats:
     """Timeline tick of the last frame logged."""
     segments: int = 1
     """Recording segments: one per run followed."""
+    parts: int = 1
+    """Loggers used in all (a segment is cut into parts of ``part_frames`` frames)."""
     other_runs: int = 0
     """Frames of a new run skipped for want of a new segment."""
 
@@ -85,13 +93,16 @@ class FrameSource(Protocol):
 
 SegmentFactory = Callable[[str], "FrameLogger"]
 """``new_segment(run)``: the logger of a new recording segment for run ``run``."""
+PartFactory = Callable[[], "FrameLogger"]
+"""``new_part()``: the logger of the next part of the current segment."""
 
 
 class Recorder:
     """Feeds frames of one world to a :class:`FrameLogger`."""
 
     def __init__(self, info: RemoteInfo, logger: FrameLogger, world: int = 0,
-                 max_batch: int = MAX_BATCH, new_segment: SegmentFactory | None = None) -> None:
+                 max_batch: int = MAX_BATCH, new_segment: SegmentFactory | None = None,
+                 new_part: PartFactory | None = None, part_frames: int | None = None) -> None:
         if not 0 <= world < info.engine.n_worlds:
             raise ValueError(f"world {world} does not exist; the simulation has worlds "
                              f"0..{info.engine.n_worlds - 1}")
@@ -102,6 +113,10 @@ class Recorder:
         self.placer = TickPlacer(info.engine.dt)
         self.stats = VizStats()
         self.new_segment = new_segment
+        self.new_part = new_part
+        self.part_frames = part_frames if new_part is not None else None
+        """Frames a logger takes before the next part begins (None: never)."""
+        self._in_part = 0
         self.run: str | None = None
         """The run being recorded (None before the first frame)."""
         self._started = False
@@ -148,23 +163,37 @@ class Recorder:
         self.logger = self.new_segment(run)
         self.run, self.placer, self._started = run, TickPlacer(self.info.engine.dt), False
         self.stats.segments += 1
+        self.stats.parts += 1
+        self._in_part = 0
         return True
+
+    def _next_part(self) -> None:
+        """Close the current part and go on in a new one, on the same timeline."""
+        self.close()
+        assert self.new_part is not None
+        self.logger = self.new_part()
+        self._started = False   # the static scene and the layout again, in the new part
+        self.stats.parts += 1
+        self._in_part = 0
 
     def _ingest_run(self, frames: list[Frame]) -> None:
         """Place frames of one run on the timeline and log the new ones as one batch."""
-        if not self._started:
-            self.logger.start(self.info, self.world)
         placed = []
         for frame in frames:
             where = self.placer.place(frame)
             if where is not None:
                 placed.append((*where, frame))
+        if placed and self.part_frames is not None and self._in_part >= self.part_frames:
+            self._next_part()
+        if not self._started:
+            self.logger.start(self.info, self.world)
         if not placed:
             self._started = True
             return
         batch = build_batch(placed, self.world, need_layout=not self._started)
         self._started = True
         self.logger.log(batch)
+        self._in_part += len(batch)
         s = self.stats
         s.logged += len(batch)
         s.batches += 1
