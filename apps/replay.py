@@ -56,6 +56,12 @@ def has_display() -> bool:
                                                        for v in DISPLAY_VARIABLES)
 
 
+def viewer_command(parts: list[str], web: bool) -> list[str]:
+    """The ``rerun`` command line that shows ``parts``: the native viewer or, with ``web``,
+    the web viewer; either listening on loopback only."""
+    return rerun_command(*(["--web-viewer"] if web else []), *LOOPBACK, *parts)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-replay``."""
     p = command_parser("acs-replay", __doc__)
@@ -101,14 +107,14 @@ def main(argv: list[str] | None = None) -> int:
         return subprocess.call(rerun_command("rrd", "verify", *parts))
     if args.web:
         print(f"acs-replay: serving the web viewer on {WEB_URL} (Ctrl-C stops it)", flush=True)
-        return subprocess.call(rerun_command("--web-viewer", *LOOPBACK, *parts))
+        return subprocess.call(viewer_command(parts, web=True))
     if not has_display():
         print(f"acs-replay: error: no display here ({', '.join(DISPLAY_VARIABLES)} unset), so "
               f"the viewer cannot open a window: --web serves it on {WEB_URL} for a browser, "
               "--summary prints what the recording holds, --verify checks it",
               file=sys.stderr)
         return 2
-    return subprocess.call(rerun_command(*LOOPBACK, *parts))
+    return subprocess.call(viewer_command(parts, web=False))
 
 
 EXIT_CODES = {0: "the viewer closed, the summary was printed, or the file verified",

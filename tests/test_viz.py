@@ -28,6 +28,7 @@ from acs_bridge.messages import Frame
 from agents.viz import paths
 from agents.viz.analytics import write_disabled_config
 from agents.viz.batch import TickPlacer
+from agents.viz.parts import part_path, recording_parts
 from agents.viz.readback import Recording, read_recording
 from agents.viz.recorder import Recorder, follow, join
 from agents.viz.style import state_of
@@ -316,3 +317,39 @@ def test_enu_frame_reproduces_the_servers_ecef() -> None:
     assert np.allclose(frame.ecef_to_enu(frame.enu_to_ecef(enu)), enu, atol=1e-9)
     lla = frame.enu_to_lla(enu)
     assert np.allclose(frame.lla_to_enu(lla), enu, atol=1e-6)
+
+
+def test_parts_go_on_along_the_same_timeline_each_with_the_static_scene_and_layout(
+        tmp_path: Path) -> None:
+    scenario = tmp_path / "vizsmall.toml"
+    scenario.write_text(SCENARIO)
+    with LocalBackend(AcsEngine(load_scenario(str(scenario)))) as backend:
+        frames = [backend.reset(seed=3)]
+        velocity = np.full((1, 4), 20.0)
+        direction = np.tile([1.0, 0.0, 0.0], (1, 4, 1))
+        frames += [backend.step(velocity, direction) for _ in range(60)]
+        info = backend.info
+    loggers = [ListLogger()]
+
+    def new_part() -> ListLogger:
+        loggers.append(ListLogger())
+        return loggers[-1]
+
+    recorder = Recorder(info, loggers[0], max_batch=10, new_part=new_part, part_frames=25)
+    for i in range(0, len(frames), 10):
+        recorder.ingest(frames[i:i + 10])
+    recorder.close()
+    assert [sum(len(b) for b in lg.batches) for lg in loggers] == [30, 30, 1]
+    assert [(lg.started, lg.closed) for lg in loggers] == [(1, 1)] * 3
+    ticks = [int(t) for lg in loggers for b in lg.batches for t in b.ticks]
+    assert ticks == list(range(61))                       # one timeline across the parts
+    assert all(lg.batches[0].layouts for lg in loggers)   # each part has the layout
+    assert recorder.stats.parts == 3 and recorder.stats.segments == 1
+
+
+def test_recording_parts_are_the_file_and_the_parts_after_it(tmp_path: Path) -> None:
+    for name in ("rec.rrd", "rec.2.rrd", "rec.3.rrd", "rec.5.rrd", "other.2.rrd"):
+        (tmp_path / name).write_bytes(b"")
+    assert recording_parts(tmp_path / "rec.rrd") == [tmp_path / n for n in
+                                                     ("rec.rrd", "rec.2.rrd", "rec.3.rrd")]
+    assert part_path(tmp_path / "rec.rrd", 1) == tmp_path / "rec.rrd"

@@ -21,7 +21,7 @@ from agents.viz.analytics import disabled_env
 from agents.viz.logger import RerunLogger
 from agents.viz.readback import read_recording
 from agents.viz.recorder import Recorder
-from apps.replay import rerun_command
+from apps.replay import rerun_command, viewer_command
 from apps.viz import build_parser, open_recording
 from launch.atomic import partial_path, replace_atomic
 from sim_server.config import load_scenario
@@ -100,3 +100,10 @@ def test_replay_summary_of_a_file_that_is_not_a_recording_says_so(tmp_path: Path
                           capture_output=True, text=True, timeout=DEADLINE_S)
     assert done.returncode == 1
     assert "is not a Rerun recording" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_the_viewer_listens_on_loopback_only() -> None:
+    for web in (False, True):
+        command = viewer_command(["a.rrd", "a.2.rrd"], web)
+        assert command[command.index("--bind") + 1] == "127.0.0.1"
+        assert command[-2:] == ["a.rrd", "a.2.rrd"] and ("--web-viewer" in command) == web
