@@ -53,6 +53,7 @@ from agents.learn.checkpoint import sidecar_path
 from agents.learn.device import pick_device
 from agents.learn.overrides import RunSettings, parse_sets, resolve
 from agents.learn.registry import DEFAULT_ALGO, learner_names
+from apps.demo import RUNS, checkpoint_name
 from launch.cli import (
     add_device,
     add_out,
@@ -66,7 +67,7 @@ from launch.stack import AGENT, TRAINER, ServerSpec, Stack
 from launch.watch import ChildExit, first_exit
 
 SIM = "train"
-DEFAULT_OUT = Path("runs/train")
+DEFAULT_OUT = RUNS / "train"
 """Default ``--out``: the folder ``acs-trainer`` and compose's profiles use too."""
 
 
@@ -276,9 +277,10 @@ def summary(last: dict[str, Any] | None) -> str:
 
 def next_steps(checkpoint: Path) -> str:
     """What to run next with the checkpoint a run wrote."""
+    demo = RUNS / f"demo-{checkpoint_name(checkpoint)}"
     return (f"next: acs-eval {checkpoint} --episodes 100     (its metrics over 100 episodes)\n"
-            f"      acs-demo --policy {checkpoint}           (watch it fly: runs/ gets the "
-            "report and a recording)")
+            f"      acs-demo --policy {checkpoint}           (watch it fly: a report and a "
+            f"recording in {demo}/)")
 
 
 def main(argv: list[str] | None = None) -> int:
