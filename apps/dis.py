@@ -42,10 +42,10 @@ from launch.cli import (
     add_connection,
     add_idle_timeout,
     add_log_level,
+    add_progress_every,
     add_sim,
     command_parser,
     int_within,
-    non_negative_float,
     non_negative_int,
     port,
     positive_int,
@@ -86,8 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-ticks", type=positive_int, default=None,
                    help="exit after sending this many ticks")
     add_idle_timeout(p, 60.0, "no frame has come")
-    p.add_argument("--progress-every", type=non_negative_float, default=10.0,
-                   metavar="SECONDS", help="seconds between progress lines on stderr (0: none)")
+    add_progress_every(p, 10.0, "ticks sent")
     p.add_argument("--nice", type=int_within(0, 19), default=10,
                    help="lower this process's CPU priority by this much (0: leave it)")
     add_log_level(p)

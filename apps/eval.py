@@ -8,7 +8,7 @@ Starts the server (engine, scenario and agent count from the checkpoint's meta u
 ``--engine jsbsim`` evaluates a policy trained on the built-in engine on JSBSim), the
 evaluator (``acs-evaluator``) and the agent (``acs-agent CHECKPOINT``, deterministic, with the
 flight flags given here) as separate processes on a free loopback endpoint, waits for
-``--episodes`` episodes (saying how many are done every ``--progress`` seconds), prints the
+``--episodes`` episodes (saying how many are done every ``--progress-every`` seconds), prints the
 Markdown table and writes the JSON report to ``--out`` (default ``runs/eval-NAME.json``, NAME
 the checkpoint's folder or the scripted policy: ``episodes``, ``steps_per_episode``,
 ``arrivals_per_episode``, ``detections_per_episode``, ``success_rate``, ``complete``, ...)
@@ -46,8 +46,8 @@ from apps.flight_flags import (
 from launch.atomic import write_json_atomic
 from launch.cli import (
     add_out,
+    add_progress_every,
     command_parser,
-    non_negative_float,
     non_negative_int,
     positive_int,
 )
@@ -94,8 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=non_negative_int, default=EVAL_SEED,
                    help="seed of the server's layouts")
     p.add_argument("--label", default=None, help="row label of the table (default: NAME)")
-    p.add_argument("--progress", type=non_negative_float, default=10.0, metavar="SECONDS",
-                   help="say how many episodes are done every this many seconds; 0: never")
+    add_progress_every(p, 10.0, "episodes done")
     p.add_argument("--clamp-speed", action="store_true",
                    help="accept an engine with another speed range (acs-agent --clamp-speed)")
     add_flight_arguments(p)
@@ -158,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     report.unlink(missing_ok=True)   # a stale report must not pass for this one
     stack = Stack(SIM, zenoh_options(args).argv(), zenoh_options=zenoh_options(args))
     evaluator = ["--episodes", str(args.episodes), "--out", str(report), "--label", label,
-                 "--log-level", "WARNING", "--progress", f"{args.progress:g}"]
+                 "--log-level", "WARNING", "--progress-every", f"{args.progress_every:g}"]
     status = run(stack, plan.spec, evaluator, [*plan.agent, "--log-level", "WARNING"], report)
     if status == 0:
         write_json_atomic(report, {**json.loads(report.read_text()), "policy": plan.policy})

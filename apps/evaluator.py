@@ -57,10 +57,10 @@ from launch.cli import (
     add_idle_timeout,
     add_log_level,
     add_out,
+    add_progress_every,
     add_sim,
     command_parser,
     idle_limit,
-    non_negative_float,
     non_negative_int,
     positive_int,
 )
@@ -171,9 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes-jsonl", type=Path, default=None, metavar="FILE",
                    help="also write every finished episode to FILE, one JSON line each")
     p.add_argument("--label", default=None, help="row label of the Markdown table")
-    p.add_argument("--progress", type=non_negative_float, default=0.0, metavar="SECONDS",
-                   help="print how many episodes are done on stderr every this many "
-                   "seconds; 0: never (a line per episode at --log-level INFO)")
+    add_progress_every(p, 0.0, "episodes done; a line per episode at --log-level INFO")
     p.add_argument("--from-history", action="store_true",
                    help="also count the episodes that had ended before it started, as far "
                    "back as the server's history holds (default: only those that end after)")
@@ -214,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         say(READY_LINE)
         book = evaluate(client, args.episodes, stop, idle_limit(args.idle_timeout),
                         EpisodeLog(args.keep_episodes, stream), counts_after,
-                        args.progress or None)
+                        args.progress_every or None)
         info = client.info
         account = (client.lost_frames, client.lost, client.before_join,
                    client.rejected.as_dict())

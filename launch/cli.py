@@ -12,6 +12,8 @@ parser with :func:`command_parser` and takes its shared flags from here:
   start for its server to answer;
 - ``--out PATH`` (:func:`add_out`): where the command writes what it makes (a report, a
   recording, a run folder);
+- ``--progress-every SECONDS`` (:func:`add_progress_every`): a progress line on stderr that
+  often; ``0`` means none;
 - ``--log-level`` (:func:`add_log_level`);
 - ``--device`` (:func:`add_device`): where a learner's networks and updates run.
 
@@ -117,6 +119,13 @@ def add_idle_timeout(parser: argparse.ArgumentParser, default: float, heard: str
 def idle_limit(seconds: float) -> float | None:
     """The idle limit ``--idle-timeout`` asks for: None (never) for 0."""
     return seconds if seconds > 0 else None
+
+
+def add_progress_every(parser: argparse.ArgumentParser, default: float, what: str) -> None:
+    """``--progress-every``: a line on stderr saying ``what`` every that many seconds; 0: none."""
+    parser.add_argument("--progress-every", type=non_negative_float, default=default,
+                        metavar="SECONDS",
+                        help=f"seconds between progress lines on stderr ({what}; 0: none)")
 
 
 def add_out(parser: argparse.ArgumentParser, what: str, default: Path | None = None) -> None:

@@ -61,7 +61,7 @@ def test_acs_train_writes_runs_train_and_says_what_to_run_next(tmp_path: Path) -
 def test_acs_eval_flies_a_scripted_policy_shows_progress_and_writes_under_runs(
         tmp_path: Path) -> None:
     done = _run([str(BIN / "acs-eval"), "greedy", "--episodes", "3", "--worlds", "1",
-                 "--scenario", str(_short(tmp_path)), "--progress", "0.5"], cwd=tmp_path)
+                 "--scenario", str(_short(tmp_path)), "--progress-every", "0.5"], cwd=tmp_path)
     assert done.returncode == 0, done.stderr + done.stdout
     report = json.loads((tmp_path / "runs" / "eval-greedy.json").read_text())
     assert report["episodes"] == 3 and report["policy"] == {"scripted": "greedy"}
