@@ -70,7 +70,7 @@ def test_the_secured_main_job_evaluates_as_the_plain_one(tmp_path: Path,
     outputs = {name: job.communicate(timeout=JOB_TIMEOUT_S)[0] for name, job in jobs.items()}
     for name, job in jobs.items():
         assert job.returncode == 0, f"{name}: {outputs[name][-4000:]}"
-    assert "--listen tls/0.0.0.0:" in outputs["secured"]
+    assert "--listen tls/127.0.0.1:" in outputs["secured"]   # acs-up: loopback, over TLS
     assert "--zenoh-config secure/server/zenoh.json5" in outputs["secured"]
     assert "server is healthy" in outputs["secured"]
     reports = {name: json.loads((folder / "runs" / "compose-eval.json").read_text())
