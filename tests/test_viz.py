@@ -24,7 +24,7 @@ from acs_bridge.client import Client
 from acs_bridge.engine import STATUS_ARRIVED, STATUS_COLLIDING, STATUS_DETECTED
 from acs_bridge.geodesy import LocalFrame
 from acs_bridge.local import LocalBackend
-from acs_bridge.messages import Frame
+from acs_bridge.messages import Frame, RemoteInfo
 from agents.viz import paths
 from agents.viz.analytics import write_disabled_config
 from agents.viz.batch import TickPlacer
@@ -264,7 +264,8 @@ class ListLogger:
         self.closed += 1
 
 
-def test_follow_logs_every_frame_in_batches_and_stops_when_idle(tmp_path: Path) -> None:
+def small_run(tmp_path: Path) -> tuple[list[Frame], RemoteInfo]:
+    """61 frames (a reset and 60 steps due east) of the small scenario, and its info."""
     scenario = tmp_path / "vizsmall.toml"
     scenario.write_text(SCENARIO)
     with LocalBackend(AcsEngine(load_scenario(str(scenario)))) as backend:
@@ -272,7 +273,11 @@ def test_follow_logs_every_frame_in_batches_and_stops_when_idle(tmp_path: Path) 
         velocity = np.full((1, 4), 20.0)
         direction = np.tile([1.0, 0.0, 0.0], (1, 4, 1))
         frames += [backend.step(velocity, direction) for _ in range(60)]
-        info = backend.info
+        return frames, backend.info
+
+
+def test_follow_logs_every_frame_in_batches_and_stops_when_idle(tmp_path: Path) -> None:
+    frames, info = small_run(tmp_path)
     logger = ListLogger()
     recorder = Recorder(info, logger, max_batch=16)
     feed = ListFeed([f.to_bytes() for f in frames], per_poll=5)
@@ -321,14 +326,7 @@ def test_enu_frame_reproduces_the_servers_ecef() -> None:
 
 def test_parts_go_on_along_the_same_timeline_each_with_the_static_scene_and_layout(
         tmp_path: Path) -> None:
-    scenario = tmp_path / "vizsmall.toml"
-    scenario.write_text(SCENARIO)
-    with LocalBackend(AcsEngine(load_scenario(str(scenario)))) as backend:
-        frames = [backend.reset(seed=3)]
-        velocity = np.full((1, 4), 20.0)
-        direction = np.tile([1.0, 0.0, 0.0], (1, 4, 1))
-        frames += [backend.step(velocity, direction) for _ in range(60)]
-        info = backend.info
+    frames, info = small_run(tmp_path)
     loggers = [ListLogger()]
 
     def new_part() -> ListLogger:
