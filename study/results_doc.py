@@ -294,6 +294,13 @@ def plot_learning_curves(records: list[RunRecord], scenario: str, agents: int) -
     top.legend(fontsize=8)
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
+    return png_of(fig)
+
+
+def png_of(fig: Any) -> bytes:
+    """A matplotlib figure laid out, as PNG bytes (closed afterwards)."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100)
@@ -341,7 +348,7 @@ def render(results: Path, docs: Path, intro: str, tail: str = "") -> Path:
     groups: dict[tuple[str, int], list[RunRecord]] = defaultdict(list)
     for record in builtin:
         groups[(record.run["scenario"], int(record.run["agents"]))].append(record)
-    parts = [intro.strip(), *learned_parts(records, goals(), group_changes()),
+    parts = [intro.strip(), *learned_parts(records, goals(), group_changes(), docs),
              "## Goals of Table 1", "\n".join(goal_lines(builtin))]
     for (scenario, agents), members in sorted(groups.items(),
                                               key=lambda g: (g[0][0] != "wargame", g[0])):
