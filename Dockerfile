@@ -68,5 +68,12 @@ RUN set -eu; \
     if [ -s /tmp/pip-check.txt ]; then cat /tmp/pip-check.txt; exit 1; fi; \
     python -m rerun analytics disable >/dev/null 2>&1 || true; \
     python -c "import acs_bridge.host, apps.server, apps.agent, apps.viz, opendis"; \
-    python -c "from sim_server.kernels.step import warm_up; print(warm_up().line())"
+    python -c "from sim_server.kernels.step import warm_up; print(warm_up().line())"; \
+    useradd --uid 1000 --user-group --no-create-home --home-dir /tmp acs
+# Not root: every service runs as uid 1000 (compose.yaml runs them as ${ACS_UID}:${ACS_GID},
+# the host user, so the files in runs/ are the host user's). HOME is /tmp, writable by any uid
+# the host passes, for the caches of numba (should the CPU differ from the build host's),
+# matplotlib and Rerun.
+ENV HOME=/tmp
+USER 1000:1000
 CMD ["acs-server", "--help"]

@@ -19,6 +19,9 @@
 
 x-acs-service: &acs-service
   image: acs-gateway:latest
+  # Not root: the host user's ids, so that what lands in runs/ is the user's to keep or delete
+  # (export ACS_UID=$(id -u) ACS_GID=$(id -g) first; the image's own user is 1000:1000).
+  user: "${ACS_UID:-1000}:${ACS_GID:-1000}"
   build:
     context: .
     args:

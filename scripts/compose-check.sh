@@ -20,7 +20,9 @@
 #     compose.yaml asks for; acs-replay --verify must pass on the recording), a short train
 #     profile (a checkpoint with updates), the eval profile on that checkpoint (its report
 #     must have ACS_EVAL_EPISODES episodes); `down` after each, and at the end no container
-#     or network of the project may be left.
+#     or network of the project may be left. The image's default user must not be root, and
+#     every file the services wrote must belong to ACS_UID (the host user; 1000 when that is
+#     root), as whom compose.yaml runs them.
 # The services write to build/compose-check/runs (ACS_RUNS_DIR, mounted at /app/runs), never
 # to ./runs. Build time, image size and run times are printed at the end; any failure exits
 # non-zero with the reason and the tail of the step's log (all logs: build/compose-check/).
@@ -287,11 +289,16 @@ fi
 
 # -- 5. The three profiles in containers ------------------------------------------------------
 free_port() { "$PY" -c 'import socket; s = socket.socket(); s.bind(("", 0)); print(s.getsockname()[1])'; }
-export ACS_RUNS_DIR=./$RUNS ACS_HOST_PORT
+export ACS_RUNS_DIR=./$RUNS ACS_HOST_PORT ACS_UID ACS_GID
 ACS_HOST_PORT=$(free_port)
+# Not root: the services run as the host user (compose.yaml's user:), or as the image's own
+# user 1000 when the host user is root; whatever they write must then be that user's.
+ACS_UID=${ACS_UID:-$(id -u)} ACS_GID=${ACS_GID:-$(id -g)}
+if [ "$ACS_UID" = 0 ]; then ACS_UID=1000 ACS_GID=1000; fi
 # (commands as arrays, not functions: `timeout` in logged runs programs only)
 DOWN=("${COMPOSE[@]}" --profile main --profile train --profile eval down --remove-orphans -t 10)
-IN_IMAGE=("$DOCKER" run --rm --network none -v "$PWD/$RUNS:/app/runs"  # runs and compose.yaml
+IN_IMAGE=("$DOCKER" run --rm --network none --user "$ACS_UID:$ACS_GID"
+          -v "$PWD/$RUNS:/app/runs"                                   # runs and compose.yaml
           -v "$PWD/compose.yaml:/app/compose.yaml:ro" "$IMAGE")       # mounted in the image
 # up NAME SERVICE [--profile P]: run the profile until SERVICE exits; its status is up's.
 up() {
@@ -313,6 +320,9 @@ check() {  # check NAME PYTHON-CODE: run the code in the image; it exits non-zer
 
 logged down-before 120 "${DOWN[@]}"  # what an interrupted earlier run may have left
 rm -rf "$RUNS" && mkdir -p "$RUNS"
+[ "$(id -u)" != 0 ] || chown "$ACS_UID:$ACS_GID" "$RUNS"
+image_uid=$("$DOCKER" run --rm --network none "$IMAGE" id -u)
+[ "$image_uid" != 0 ] || fail "$IMAGE runs as root by default (the Dockerfile's USER)"
 
 up main evaluator "$MAIN_TIMEOUT"
 check main '
@@ -343,6 +353,9 @@ import json, sys
 got, asked = json.load(open("runs/eval.json"))["episodes"], '"$ACS_EVAL_EPISODES"'
 sys.exit(0 if got == asked else f"runs/eval.json has {got} episodes, {asked} asked for")'
 
+foreign=$(find "$RUNS" ! -uid "$ACS_UID" -printf '%u %p\n' | head -n 5)
+[ -z "$foreign" ] || fail "files in $RUNS not owned by uid $ACS_UID, as whom the services ran: $foreign"
+
 left=$("$DOCKER" ps -aq --filter "label=com.docker.compose.project=$PROJECT")
 nets=$("$DOCKER" network ls -q --filter "label=com.docker.compose.project=$PROJECT")
 [ -z "$left$nets" ] || fail "compose down left containers/networks of $PROJECT: $left $nets"
@@ -352,4 +365,5 @@ say "main profile   $MAIN_S s ($(sed -n 's/^compose-check-main: //p' "$WORK/chec
   "episodes evaluated, runs/compose.rrd verified)"
 say "train profile  $TRAIN_S s ($(sed -n 's/^compose-check-train: //p' "$WORK/check-train.log"))"
 say "eval profile   $EVAL_S s ($ACS_EVAL_EPISODES episodes of the checkpoint evaluated)"
+say "users        image uid $image_uid; services as $ACS_UID:$ACS_GID, who own every file in $RUNS"
 say "passed in $(since "$START") s; nothing of project $PROJECT is left running"
