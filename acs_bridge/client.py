@@ -77,6 +77,9 @@ DEFAULT_INBOX_BYTES = 256 * 2**20
 """Bytes an observer's inbox holds before dropping the oldest."""
 
 
+NOTICE_CODES = frozenset({"engine_failed", "duplicate_agent"})
+"""Error codes that report something to an agent rather than refuse one of its commands:
+they never count as a refusal (:meth:`Client._raise_own_errors`, acs-agent's watch)."""
 RESTART_CODES = frozenset({"future_tick", "stale_tick"})
 """Refusal codes a restarted server gives a command of the old run's ticks."""
 
@@ -349,6 +352,7 @@ class Client:
         for error in self.errors():
             if error["code"] == "engine_failed":   # the server exits: wait_frame sees it go
                 log.error("%s: the server's engine failed: %s", self.sim, error["reason"])
+            if error["code"] in NOTICE_CODES:
                 continue
             if error.get("agent") != self.agent or error.get("command_tick") not in (
                     None, sent_tick):

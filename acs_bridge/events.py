@@ -47,6 +47,9 @@ class EventKind(StrEnum):
     OWNER_CONFLICT = "owner_conflict"
     """Gateway: a command for UAVs another agent owns was refused (``agent`` refused,
     ``owner``, ``uavs``, ``tick``)."""
+    DUPLICATE_AGENT = "duplicate_agent"
+    """Gateway: a second Zenoh session claimed an agent id another one holds (``agent``,
+    ``sessions``: the holders, first first; ``tick``)."""
     EVENTS_DROPPED = "events_dropped"
     """Gateway: gateway events beyond the per-frame cap were left out (``count``, ``kinds``:
     how many of each kind)."""
@@ -72,6 +75,7 @@ FIELDS: dict[EventKind, dict[str, tuple[type, ...]]] = {
                               "tick": _MAYBE_INT},
     EventKind.COMMAND_TIMEOUT: {"uavs": (list,), "tick": _INT},
     EventKind.OWNER_CONFLICT: {"agent": _TEXT, "owner": _TEXT, "uavs": (list,), "tick": _INT},
+    EventKind.DUPLICATE_AGENT: {"agent": _TEXT, "sessions": (list,), "tick": _INT},
     EventKind.EVENTS_DROPPED: {"count": _INT, "kinds": (dict,)},
 }
 """The fields (and their msgpack types) every event of a known kind carries; a receiver
@@ -156,6 +160,12 @@ def owner_conflict(agent: str, owner: str, uavs: Sequence[str], tick: int) -> Ev
     refused because ``owner`` commands them and its lease has not run out."""
     return {"world": GATEWAY_WORLD, "kind": EventKind.OWNER_CONFLICT.value, "agent": agent,
             "owner": owner, "uavs": list(uavs), "tick": int(tick)}
+
+
+def duplicate_agent(agent: str, sessions: Sequence[str], tick: int) -> Event:
+    """``duplicate_agent``: Zenoh ``sessions`` (first first) all claim agent id ``agent``."""
+    return {"world": GATEWAY_WORLD, "kind": EventKind.DUPLICATE_AGENT.value, "agent": agent,
+            "sessions": list(sessions), "tick": int(tick)}
 
 
 def events_dropped(kinds: Mapping[str, int]) -> Event:

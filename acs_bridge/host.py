@@ -38,6 +38,7 @@ from typing import Any
 import zenoh
 
 from acs_bridge import events, keys
+from acs_bridge.agent_claim import ClaimBook
 from acs_bridge.assignment import check_assignment, not_assigned
 from acs_bridge.engine import Engine
 from acs_bridge.events import EventKind
@@ -156,7 +157,10 @@ class Host:
             session.declare_queryable(keys.latest(sim), lambda q: put(("latest", q))),
             session.declare_queryable(keys.history(sim), lambda q: put(("history", q))),
             session.declare_subscriber(keys.all_commands(sim), self._on_command_sample),
+            session.liveliness().declare_subscriber(
+                keys.agent_claims(sim), self._on_claim_sample, history=True),
         ]
+        self.claims = ClaimBook()
         self._token: Any = None
         self._latest_bytes = b""
         self._commanded = False
@@ -249,6 +253,9 @@ class Host:
         if kind == "command":
             self._on_command(*item)
             return
+        if kind == "claim":
+            self._on_claim(*item)
+            return
         query: zenoh.Query = item
         try:
             if kind == "info":
@@ -280,6 +287,24 @@ class Host:
         size = len(sample.payload)
         payload = sample.payload.to_bytes() if size <= self.limits.max_command_bytes else size
         self._queue.put(("command", (str(sample.key_expr), payload)))
+
+    def _on_claim_sample(self, sample: zenoh.Sample) -> None:
+        """Zenoh callback: queue an agent claim token's coming or going."""
+        self._queue.put(("claim", (str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)))
+
+    def _on_claim(self, key: str, alive: bool) -> None:
+        """Report a second session behind one agent id: an ``error`` with code
+        ``duplicate_agent`` and a ``duplicate_agent`` event (the newcomer's acs-agent exits
+        by itself, :mod:`acs_bridge.agent_claim`)."""
+        holders = self.claims.update(key, alive)
+        if holders is None:
+            return
+        agent, tick = keys.claim_of(key)[0], self.stepper.tick
+        reason = (f"Zenoh sessions {holders} all fly as agent {agent!r}; the first keeps it, "
+                  "give the others another name (acs-agent --agent NAME)")
+        log.error("%s", reason)
+        self._errors.put(error_message(self.config.sim, "duplicate_agent", reason, agent, tick))
+        self.stepper.report(events.duplicate_agent(agent, holders, tick))
 
     def _on_reset(self, query: zenoh.Query) -> None:
         size = len(query.payload) if query.payload is not None else 0

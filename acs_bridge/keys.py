@@ -13,6 +13,8 @@
 |                             | trainer queryable   | queryable answers the latest one            |
 | ``acs/<sim>/history``       | server queryable    | ``history`` of recent frames, by ``seq``    |
 | ``acs/<sim>/alive/<run>``   | server liveliness   | token held while run ``<run>`` is served    |
+| ``acs/<sim>/agent/<agent>/<session>`` | agent liveliness | token held while Zenoh session       |
+|                             |                     | ``<session>`` flies as ``<agent>``          |
 """
 
 from __future__ import annotations
@@ -95,3 +97,19 @@ def all_alive(sim: str) -> str:
 def run_of_alive(key: str) -> str:
     """The ``<run>`` chunk of a liveliness token key ``acs/<sim>/alive/<run>``."""
     return key.rsplit("/", 1)[-1]
+
+
+def agent_claim(sim: str, agent: str, session: str) -> str:
+    """Liveliness token Zenoh session ``session`` holds while it flies as ``agent``."""
+    return f"{PREFIX}/{sim}/agent/{agent}/{session}"
+
+
+def agent_claims(sim: str, agent: str = "*") -> str:
+    """Key expression matching the claim tokens of ``agent`` (every agent's with ``*``)."""
+    return f"{PREFIX}/{sim}/agent/{agent}/*"
+
+
+def claim_of(key: str) -> tuple[str, str]:
+    """The ``(agent, session)`` chunks of a claim token key."""
+    agent, session = key.rsplit("/", 2)[-2:]
+    return agent, session

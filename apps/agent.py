@@ -28,15 +28,16 @@ flies at start. With the hyperparameter ``demo_worlds`` D, ``--train`` flies wor
 The agent joins at the server's latest frame, then answers each new frame of every world
 with one command for all UAVs. When the server restarts (a new run), it answers the new
 run's current frame, its policy state reset. It warns (at most once a second) when another
-agent tries to command its UAVs, or owns the UAVs it commands (``owner_conflict``). It
-exits after ``--episodes`` finished episodes (counted over all worlds), after ``--max-ticks``
-answered ticks, on SIGINT/SIGTERM, or when the server has been silent for
-``--idle-timeout`` seconds.
+agent tries to command its UAVs, or owns the UAVs it commands (``owner_conflict``). One
+process flies as one ``--agent`` name: a second one started with the same name exits 2 at
+once, saying so, before it sends a command (:mod:`acs_bridge.agent_claim`). It exits after
+``--episodes`` finished episodes (counted over all worlds), after ``--max-ticks`` answered
+ticks, on SIGINT/SIGTERM, or when the server has been silent for ``--idle-timeout`` seconds.
 
 Exit status: 0 when it flew; 2 when it could not start (no server, an unusable checkpoint or
-policy); 1 when flying failed: ``--max-refusals`` commands in a row refused by the server (or
-every command refused), or the policy produced NaN or infinite actions
-(:mod:`apps.command_watch`), each with the reason on stderr.
+policy, its ``--agent`` name taken); 1 when flying failed: ``--max-refusals`` commands in a
+row refused by the server (or every command refused), or the policy produced NaN or
+infinite actions (:mod:`apps.command_watch`), each with the reason on stderr.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from acs_bridge.agent_claim import DuplicateAgentError, claim_agent
 from acs_bridge.client import Client, GatewayError, IncompatibleRunError
 from acs_bridge.engine import EngineInfo
 from acs_bridge.events import EventKind
@@ -363,7 +365,9 @@ def main(argv: list[str] | None = None) -> int:
     stop = stop_on_signals()
     with client:
         feed = WeightsFeed(client.session, args.sim)
+        claim = None
         try:
+            claim = claim_agent(client.session, client.sim, client.agent)
             policy = make_policy(args, client, feed)
             limits = StopConditions(args.episodes, args.max_ticks,
                                     idle_limit(args.idle_timeout), args.max_refusals)
@@ -374,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
                 log.info("flying %s", flight.describe())
                 policy = with_options(policy, client.info.engine, args.train, flight)
             ticks, episodes = fly(client, policy, stop, limits, follower)
-        except (CheckpointError, ValueError) as exc:
+        except (CheckpointError, ValueError, DuplicateAgentError) as exc:
             print(f"acs-agent: error: {exc}", file=sys.stderr)
             return 2
         except GatewayError as exc:
@@ -385,6 +389,8 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         finally:
             feed.close()
+            if claim is not None:
+                claim.close()
     log.info("answered %d ticks, saw %d episodes end", ticks, episodes)
     return 0
 
@@ -392,7 +398,8 @@ def main(argv: list[str] | None = None) -> int:
 EXIT_CODES = {0: "flew until a limit, a signal or an idle server",
               1: "flying failed: --max-refusals commands in a row refused, or a NaN or "
                  "infinite action",
-              2: "could not start: bad flags, no server, an unusable checkpoint or policy",
+              2: "could not start: bad flags, no server, an unusable checkpoint or policy, "
+                 "or another process already flies as this --agent",
               130: "interrupted (Ctrl-C) while connecting"}
 """What each exit status of ``acs-agent`` means."""
 

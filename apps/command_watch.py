@@ -22,7 +22,7 @@ import logging
 
 import numpy as np
 
-from acs_bridge.client import Client
+from acs_bridge.client import NOTICE_CODES, Client
 
 log = logging.getLogger("acs.agent")
 
@@ -93,7 +93,7 @@ class CommandWatch:
         """Read this agent's refusals; send a command refused for its content again (with
         ``resend``); raise :class:`CommandsRefusedError` after too many in a row."""
         for error in self.client.errors():
-            if error.get("agent") != self.client.agent:
+            if error.get("agent") != self.client.agent or error["code"] in NOTICE_CODES:
                 continue
             self.refused += 1
             self.streak += 1

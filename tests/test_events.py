@@ -21,6 +21,7 @@ def test_each_constructor_gives_the_documented_map() -> None:
         events.refusal(EventKind.REFUSED_RESET, None, "bad_value", "why", None),
         events.command_timeout(["uav_1"], 1),
         events.owner_conflict("b", "a", ("uav_0",), np.int64(7)),
+        events.duplicate_agent("a", ("s1", "s2"), np.int64(9)),
         events.events_dropped({"refused_command": 3}),
     ]
     assert built == [
@@ -37,6 +38,8 @@ def test_each_constructor_gives_the_documented_map() -> None:
         {"world": -1, "kind": "command_timeout", "uavs": ["uav_1"], "tick": 1},
         {"world": -1, "kind": "owner_conflict", "agent": "b", "owner": "a", "uavs": ["uav_0"],
          "tick": 7},
+        {"world": -1, "kind": "duplicate_agent", "agent": "a", "sessions": ["s1", "s2"],
+         "tick": 9},
         {"world": -1, "kind": "events_dropped", "count": 3, "kinds": {"refused_command": 3}},
     ]
     assert [list(e) for e in built] == [list(e) for e in decode(encode(

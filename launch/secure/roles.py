@@ -9,7 +9,8 @@ matches nothing).
 - ``server`` (identity ``server``): is the router; publishes frame, monitor and error, answers
   info, reset and latest (its own session is local to the router: no rule applies to it).
 - ``agent`` (``agent-<id>``): receives frames, errors and weights; asks info, latest and
-  weights; puts on its own ``cmd/<id>`` key only.
+  weights; puts on its own ``cmd/<id>`` key only, and holds the claim token of its own id
+  (``agent/<id>/<session>``) only.
 - ``trainer`` (``trainer``): receives monitor and errors; asks info, latest and history;
   publishes and answers ``weights``.
 - ``observer`` (``observer``): receives monitor and errors; asks info, latest and history.
@@ -104,6 +105,16 @@ def presence(name: str, key_exprs: list[str]) -> list[dict[str, Any]]:
                   key_exprs)]
 
 
+def claim(name: str, key_exprs: list[str]) -> list[dict[str, Any]]:
+    """Rules letting agent ``name`` hold the liveliness token of its own id on ``key_exprs``
+    and see another session's claim to it (:mod:`acs_bridge.agent_claim`)."""
+    return [_rule(f"{name}: claim its id", "ingress",
+                  ["liveliness_token", "declare_liveliness_subscriber", "liveliness_query"],
+                  key_exprs),
+            _rule(f"{name}: see rival claims", "egress", ["liveliness_token", "reply"],
+                  key_exprs)]
+
+
 def _per_sim(sims: list[str], *makers: Any) -> list[str]:
     return [make(sim) for sim in sims for make in makers]
 
@@ -119,8 +130,9 @@ def grants(identity: Identity, sims: list[str]) -> list[dict[str, Any]]:
     alive = presence(name, _per_sim(sims, keys.all_alive))
     if role == "agent":
         own = [keys.command(sim, identity.agent or "") for sim in sims]
+        claims = [keys.agent_claims(sim, identity.agent or "") for sim in sims]
         return [*receive(name, stream + weights), *ask(name, queries + weights), *alive,
-                *publish(name, own, _per_sim(sims, keys.all_commands))]
+                *publish(name, own, _per_sim(sims, keys.all_commands)), *claim(name, claims)]
     if role == "trainer":
         return [*receive(name, watch), *ask(name, observed), *alive,
                 *publish(name, weights, weights), *answer(name, weights)]
