@@ -93,6 +93,7 @@ from launch.cli import (
     positive_int,
 )
 from launch.connect import connect
+from launch.logs import setup_logging
 
 log = logging.getLogger("acs.agent")
 
@@ -358,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.shipped and (args.checkpoint is not None or args.train):
         parser.error("--shipped flies the shipped policy: give no CHECKPOINT and no --train")
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    setup_logging(args)
     torch.set_num_threads(1)
     client = connect("acs-agent", sim=args.sim, connect=args.connect, agent=args.agent,
                      timeout_s=args.connect_timeout, zenoh_options=zenoh_options(args))

@@ -50,6 +50,7 @@ from launch.cli import (
     port,
     positive_int,
 )
+from launch.logs import setup_logging
 from launch.output import say
 
 if TYPE_CHECKING:  # imported when run: a missing opendis is then a clear error, not a trace
@@ -209,7 +210,7 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-dis``."""
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    setup_logging(args)
     if args.nice > 0:
         os.nice(args.nice)  # before any thread starts, so Zenoh's inherit it
     stop = stop_on_signals()

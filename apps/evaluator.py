@@ -66,6 +66,7 @@ from launch.cli import (
 )
 from launch.connect import connect
 from launch.heap import HeapRelease
+from launch.logs import setup_logging
 from launch.output import say
 from launch.stack import EVALUATOR, READY_LINES
 
@@ -202,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         if path is not None and (problem := unwritable(path)) is not None:
             print(f"acs-evaluator: error: {flag} {path}: {problem}", file=sys.stderr)
             return 2
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    setup_logging(args)
     client = connect("acs-evaluator", sim=args.sim, connect=args.connect,
                      agent="evaluator", timeout_s=args.connect_timeout, commands=False,
                      observer=True, zenoh_options=zenoh_options(args))

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from datetime import date
@@ -90,21 +91,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run_all(todo: Sequence[Run | PeerRun | FlownRun], results: Path, jobs: int,
             execute_one: Callable[[Any, Path], dict[str, Any]] = execute) -> None:
-    """Train and evaluate ``todo`` with ``execute_one``, ``jobs`` at a time, with a progress
-    bar over runs.
+    """Train and evaluate ``todo`` with ``execute_one``, ``jobs`` at a time: a progress bar
+    over runs on a terminal, a plain line per finished run (done, of how many, the time so
+    far) in a log file.
 
     Each run's trainer is one busy thread, so on a 2-core machine two runs side by side
     gather nearly twice the experience per wall-clock minute of one alone.
     """
-    with tqdm(total=len(todo), desc="reproduction", unit="run") as bar, \
+    terminal = sys.stderr.isatty()
+    start = time.monotonic()
+    with tqdm(total=len(todo), desc="reproduction", unit="run", disable=not terminal) as bar, \
             ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(execute_one, run, results): run for run in todo}
-        for future in as_completed(futures):
+        for done, future in enumerate(as_completed(futures), start=1):
             run, report = futures[future], future.result()
             bar.update(1)
             tqdm.write(f"{run.name}: {report['steps_per_episode']:.1f} steps, "
                        f"{report['arrivals_per_episode']:.2f} arrivals, "
                        f"{report['detections_per_episode']:.2f} detected per episode")
+            if not terminal:
+                print(f"reproduction: {done}/{len(todo)} runs done after "
+                      f"{(time.monotonic() - start) / 60:.1f} min", file=sys.stderr, flush=True)
 
 
 TRANSFER_TASK = "wargame3"

@@ -34,6 +34,7 @@ from launch.cli import (
     positive_float,
     positive_int,
 )
+from launch.logs import setup_logging
 from sim_server.config import ScenarioError
 from sim_server.engines import (
     DEFAULT_ENGINE,
@@ -123,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-server``."""
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    setup_logging(args)
     if (note := deprecation_note(args.engine)) is not None:
         print(f"acs-server: warning: --engine {args.engine}: {note}", file=sys.stderr)
         args.engine = DEPRECATED_NAMES[args.engine]

@@ -95,6 +95,7 @@ from launch.cli import (
     positive_int,
 )
 from launch.heap import HeapRelease
+from launch.logs import setup_logging
 from launch.output import say
 from launch.stack import READY_LINES, TRAINER
 
@@ -400,8 +401,7 @@ def _run(args: argparse.Namespace, clients: list[Client], argv: list[str] | None
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-trainer``."""
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s",
-                        stream=sys.stderr)
+    setup_logging(args)
     torch.set_num_threads(max(1, args.threads))
     stop = stop_on_signals()
     with contextlib.ExitStack() as stack:

@@ -70,6 +70,7 @@ from launch.cli import (
     positive_float,
     positive_int,
 )
+from launch.logs import setup_logging
 from launch.output import say
 from launch.stack import READY_LINES, VISUALISER
 
@@ -267,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-viz``."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    setup_logging(args)
     if args.old_endpoint is not None:
         print("acs-viz: warning: --endpoint is deprecated, use --connect (the Zenoh endpoint, "
               "as on every command; a Rerun viewer is --viewer URL)", file=sys.stderr)

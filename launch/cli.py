@@ -14,7 +14,7 @@ parser with :func:`command_parser` and takes its shared flags from here:
   recording, a run folder);
 - ``--progress-every SECONDS`` (:func:`add_progress_every`): a progress line on stderr that
   often; ``0`` means none;
-- ``--log-level`` (:func:`add_log_level`);
+- ``--log-level`` and ``--log-format text|json`` (:func:`add_log_level`);
 - ``--device`` (:func:`add_device`): where a learner's networks and updates run.
 
 Numbers are checked by the argparse types :func:`positive_int`, :func:`non_negative_int`,
@@ -33,6 +33,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from acs_bridge.session import add_server_endpoint_argument
+from launch.logs import LOG_FORMAT_ENV, LOG_FORMATS, default_log_format
 
 SIM_ENV = "ACS_SIM"
 """Environment variable a command's ``--sim`` defaults to."""
@@ -144,9 +145,13 @@ def add_device(parser: argparse.ArgumentParser, default: str = "cpu") -> None:
 
 
 def add_log_level(parser: argparse.ArgumentParser, default: str = "INFO") -> None:
-    """``--log-level``: how much the command logs on stderr."""
+    """``--log-level``: how much the command logs on stderr; ``--log-format``: as plain
+    lines or JSON lines (:mod:`launch.logs`)."""
     parser.add_argument("--log-level", default=default, choices=LOG_LEVELS,
                         help="how much to log on stderr")
+    parser.add_argument("--log-format", default=default_log_format(), choices=LOG_FORMATS,
+                        help=f"log lines as plain text or one JSON object each (default: "
+                        f"${LOG_FORMAT_ENV}, else text)")
 
 
 def _number(text: str, kind: type[int] | type[float]) -> int | float:

@@ -8,6 +8,7 @@ import pytest
 from apps import eval as eval_app
 from apps import train as train_app
 from apps.results import main as results_main
+from apps.results import run_all
 from study.reproduce import default_runs
 from study.results_doc import load_records, render
 
@@ -167,3 +168,14 @@ def test_a_goal_is_reached_only_by_three_seeds(tmp_path: Path) -> None:
     line = next(x for x in goals.splitlines() if x.startswith("- wargame, 3 UAVs"))
     assert "**not reached** — best flown group `wargame3-maddpg-shield2-flown`, mean of 1" in line
     assert "best with 3 seeds: flown group `wargame3-maddpg-shield-full-shield2-flown`" in line
+
+
+def test_without_a_terminal_each_finished_run_is_a_plain_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    runs = default_runs(minutes=12, spread_minutes=4)[:2]
+    report = {"steps_per_episode": 200.0, "arrivals_per_episode": 3.0,
+              "detections_per_episode": 0.1}
+    run_all(runs, tmp_path, 1, lambda run, results: report)
+    err = capsys.readouterr().err
+    assert "reproduction: 1/2 runs done" in err and "reproduction: 2/2 runs done" in err
+    assert "\r" not in err and "run/s" not in err       # no progress bar in a log file
