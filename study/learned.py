@@ -66,9 +66,18 @@ def learned_runs(path: Path = LEARNED_FILE) -> list[Run]:
             for g in data["group"] for seed in g["seeds"]]
 
 
+SEEDS_NEEDED = 3
+"""Seeds a group must have run before its goal is judged."""
+
+
+def group_name(group: dict[str, Any]) -> str:
+    """A group's runs' common name, their ``-s<seed>`` left off (``wargame3-maddpg-alone-X``)."""
+    return f"{group['scenario']}{group['agents']}-{group['algo']}-alone-{group['name']}"
+
+
 def group_changes(path: Path = LEARNED_FILE) -> dict[str, str]:
-    """Variant name -> what the group changes, for the tables."""
-    return {f"alone-{g['name']}": g["change"] for g in _load(path)["group"]}
+    """Group name (:func:`group_name`) -> what the group changes, for the tables."""
+    return {group_name(g): g["change"] for g in _load(path)["group"]}
 
 
 def goals(path: Path = LEARNED_FILE) -> list[Goal]:

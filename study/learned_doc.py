@@ -12,7 +12,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from launch.atomic import write_bytes_atomic
-from study.learned import Goal, goal_status
+from study.learned import SEEDS_NEEDED, Goal, goal_status
 from study.results_doc import (
     ALGO_NAMES,
     MIN_EPISODES,
@@ -78,7 +78,8 @@ def _mean_row(group: str, members: list[RunRecord]) -> str:
 
 
 def goal_lines(goal_list: list[Goal], groups: dict[str, list[RunRecord]]) -> list[str]:
-    """One line per goal: the best 3-seed group of its task and learner, reached or not."""
+    """One line per goal: the best group of its task and learner (one with all its seeds
+    first), reached or not; one with fewer than :data:`SEEDS_NEEDED` seeds is not judged."""
     lines = []
     for goal in goal_list:
         prefix = f"{goal.task}-{goal.algo}-{ALONE}"
@@ -86,7 +87,8 @@ def goal_lines(goal_list: list[Goal], groups: dict[str, list[RunRecord]]) -> lis
         if not candidates:
             lines.append(f"- {goal.task}, {goal.algo}: **not run yet**")
             continue
-        best = max(candidates, key=lambda g: means(candidates[g])["success_rate"][0])
+        best = max(candidates, key=lambda g: (len(candidates[g]) >= SEEDS_NEEDED,
+                                              means(candidates[g])["success_rate"][0]))
         m = {k: v[0] for k, v in means(candidates[best]).items()}
         rival = None
         if goal.beats:
@@ -94,7 +96,11 @@ def goal_lines(goal_list: list[Goal], groups: dict[str, list[RunRecord]]) -> lis
                       if g.startswith(f"{goal.task}-{goal.beats}-{ALONE}")]
             rival = max((means(ms)["success_rate"][0] for ms in rivals), default=None)
         reached, missed = goal_status(goal, m, rival)
-        verdict = "**reached**" if reached else "**missed**: " + "; ".join(missed)
+        seeds = len(candidates[best])
+        if seeds < SEEDS_NEEDED:
+            verdict = f"**not judged**: {seeds} of the {SEEDS_NEEDED} seeds it needs have run"
+        else:
+            verdict = "**reached**" if reached else "**missed**: " + "; ".join(missed)
         lines.append(f"- {goal.task}, {goal.algo} (best group `{best}`, "
                      f"{len(candidates[best])} seeds): {m['success_rate']:.1%} success, "
                      f"{m['steps_per_episode']:.1f} steps, "
@@ -162,7 +168,7 @@ def learned_parts(records: list[RunRecord], goal_list: list[Goal],
         rows += [_row(group, m) for m in members]
         if len(members) > 1:
             rows.append(_mean_row(group, members))
-    legend = [f"- `{g}`: {changes.get(ms[0].run['variant'], '')}" for g, ms in groups.items()]
+    legend = [f"- `{g}`: {changes.get(g, '')}" for g in groups]
     return ["## Learned policies flown alone",
             "Trained through the gateway, then evaluated with `acs-eval --flight actor`: the "
             "actor's command is what flies, with no radar shield and no terminal homing, "

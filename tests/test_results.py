@@ -9,8 +9,10 @@ from apps import eval as eval_app
 from apps import train as train_app
 from apps.results import main as results_main
 from apps.results import run_all
+from study.learned import Goal
+from study.learned_doc import learned_parts
 from study.reproduce import default_runs
-from study.results_doc import load_records, render
+from study.results_doc import RunRecord, load_records, render
 
 
 def test_matrix_covers_the_issue_and_its_commands_parse() -> None:
@@ -179,3 +181,32 @@ def test_without_a_terminal_each_finished_run_is_a_plain_line(
     err = capsys.readouterr().err
     assert "reproduction: 1/2 runs done" in err and "reproduction: 2/2 runs done" in err
     assert "\r" not in err and "run/s" not in err       # no progress bar in a log file
+
+
+def alone_record(algo: str, seed: int, success: float) -> RunRecord:
+    """A learned-only run of the 3-UAV wargame with the given success rate."""
+    report = {"episodes": 1000, "success_rate": success}
+    for key, value in (("steps_per_episode", 240.0), ("arrivals_per_episode", 3.0),
+                       ("detections_per_episode", 0.1), ("collisions_per_episode", 0.1)):
+        report[key], report[f"{key}_ci95"] = value, 0.5
+    run = {"scenario": "wargame", "agents": 3, "algo": algo, "seed": seed,
+           "variant": "alone-ego-teach"}
+    return RunRecord(f"wargame3-{algo}-alone-ego-teach-s{seed}", run, report,
+                     [{"updates": 100, "elapsed_s": 60.0, "episodes": 200, "arrivals": 3.0}],
+                     {**report, "episodes": 200})
+
+
+def test_learned_goals_are_judged_on_three_seeds_and_each_group_says_what_it_changes() -> None:
+    records = [*(alone_record("maddpg", s, 0.9) for s in range(3)),
+               *(alone_record("mardpg", s, 0.95) for s in range(2))]
+    goals = [Goal("wargame", 3, "mardpg", success=0.8), Goal("wargame", 3, "maddpg",
+                                                             success=0.8)]
+    changes = {"wargame3-maddpg-alone-ego-teach": "no memory",
+               "wargame3-mardpg-alone-ego-teach": "memory"}
+    text = "\n".join(learned_parts(records, goals, changes))
+    assert "- wargame3, mardpg (best group `wargame3-mardpg-alone-ego-teach`, 2 seeds): " \
+        "95.0% success" in text and "**not judged**: 2 of the 3 seeds it needs" in text
+    assert "- wargame3, maddpg (best group `wargame3-maddpg-alone-ego-teach`, 3 seeds): " \
+        "90.0% success, 240.0 steps, 3.00 arrivals — **reached**" in text
+    assert "- `wargame3-maddpg-alone-ego-teach`: no memory" in text
+    assert "- `wargame3-mardpg-alone-ego-teach`: memory" in text
