@@ -52,6 +52,7 @@ from acs_bridge.messages import (
     info_to_message,
     reset_seed_from_bytes,
 )
+from acs_bridge.metrics import Metrics
 from acs_bridge.ownership import DEFAULT_LEASE_S, OwnerBook
 from acs_bridge.rejects import Rejections
 from acs_bridge.schema import ProtocolError, short_repr
@@ -134,6 +135,8 @@ class Host:
         self.rejections = Rejections(log, "message from a client")
         self.refused = 0
         self.timeouts = 0
+        self.metrics = server_metrics(engine.info.n_worlds, engine.info.n_agents)
+        """What ``acs-server --metrics`` serves (:mod:`acs_bridge.metrics`)."""
         sim = config.sim
         self._queue: WakeQueue[tuple[str, Any]] = WakeQueue()
         self._info = info_to_message(
@@ -210,6 +213,7 @@ class Host:
             elif self._waiting_on_time() and now >= self._deadline:
                 missing = self.stepper.book.missing()
                 self.timeouts += 1
+                self.metrics.add("acs_server_command_timeouts_total")
                 self.stepper.report(events.command_timeout(missing, self.stepper.tick))
                 log.warning("tick %d: no command from %s within %.2fs; holding their last "
                             "command", self.stepper.tick, missing, cfg.command_timeout_s)
@@ -221,11 +225,15 @@ class Host:
 
     def _step(self) -> None:
         self.steps += 1
+        started = time.perf_counter()
         try:
             frame = self.stepper.step_staged()
         except Exception as exc:
             self._engine_failed(exc)
             raise
+        self.metrics.observe("acs_server_step_seconds", time.perf_counter() - started)
+        self.metrics.add("acs_server_ticks_total")
+        self.metrics.set("acs_server_owners", len(self.owners.owners()))
         self._publish(frame)
 
     def _engine_failed(self, exc: BaseException) -> None:
@@ -242,6 +250,8 @@ class Host:
         self._latest_bytes = payload
         self.history.add(frame.seq, payload)
         sent = self._frame_out.put(payload)
+        self.metrics.add("acs_server_frames_published_total")
+        self.metrics.add("acs_server_frame_bytes_total", len(payload))
         if self._monitor.matching_status.matching:
             self._monitor.put(sent)  # the same shared-memory buffer, not a second copy
         self._deadline = time.monotonic() + self.config.command_timeout_s
@@ -278,6 +288,7 @@ class Host:
             query.reply_err(error_message(sim, exc.code, exc.reason, None, None))
             return
         frames, next_seq = self.history.select(start, stop)
+        self.metrics.add("acs_server_history_queries_total")
         query.reply(keys.history(sim), history_message(sim, self.run, self.history, frames,
                                                        next_seq))
 
@@ -303,6 +314,7 @@ class Host:
         reason = (f"Zenoh sessions {holders} all fly as agent {agent!r}; the first keeps it, "
                   "give the others another name (acs-agent --agent NAME)")
         log.error("%s", reason)
+        self.metrics.add("acs_server_duplicate_agents_total")
         self._errors.put(error_message(self.config.sim, "duplicate_agent", reason, agent, tick))
         self.stepper.report(events.duplicate_agent(agent, holders, tick))
 
@@ -361,6 +373,7 @@ class Host:
             return
         self.owners.claim(agent, command.uavs, now)
         self.stepper.book.stage(command, unit)
+        self.metrics.add("acs_server_commands_accepted_total")
         self._commanded = True
 
     def _refuse_owner(self, agent: str, owner: str, uavs: tuple[str, ...], tick: int,
@@ -368,6 +381,7 @@ class Host:
         """Refuse a command for UAVs ``owner`` holds: an error to ``agent`` and an
         ``owner_conflict`` event (not a ``refused_command`` one) in the next frame."""
         self.refused += 1
+        self.metrics.add("acs_server_refused_total", code="owner_conflict")
         reason = (f"UAVs {list(uavs)} are commanded by agent {owner!r}; they are yours once "
                   f"it has been silent for {self.config.lease_s:g}s (or run the server with "
                   "--shared-control)")
@@ -381,6 +395,7 @@ class Host:
                 command_tick: int | None = None) -> None:
         """Report a refused message on the error key and in the next frame's events."""
         self.refused += 1
+        self.metrics.add("acs_server_refused_total", code=exc.code)
         self.rejections.reject(exc.code, f"from {agent or '?'}: {exc.reason}")
         self._errors.put(error_message(self.config.sim, exc.code, exc.reason, agent, tick,
                                        command_tick))
@@ -397,3 +412,27 @@ class Host:
         for entity in (*self._declared, self._frames, self._monitor, self._errors):
             entity.undeclare()
         self.engine.close()
+
+
+def server_metrics(worlds: int, uavs: int) -> Metrics:
+    """The server's metrics, declared (:class:`Host` keeps them up to date)."""
+    metrics = Metrics()
+    for name, kind, text in (
+            ("acs_server_ticks_total", "counter", "Steps taken (every world at once)."),
+            ("acs_server_step_seconds", "histogram", "Time of one engine step, seconds."),
+            ("acs_server_frames_published_total", "counter", "Frames published."),
+            ("acs_server_frame_bytes_total", "counter", "Bytes of the frames published."),
+            ("acs_server_commands_accepted_total", "counter", "Commands staged."),
+            ("acs_server_refused_total", "counter", "Messages refused, by error code."),
+            ("acs_server_command_timeouts_total", "counter",
+             "Lockstep ticks stepped on held commands after the command timeout."),
+            ("acs_server_history_queries_total", "counter", "History queries answered."),
+            ("acs_server_duplicate_agents_total", "counter",
+             "Second Zenoh sessions seen claiming an agent id."),
+            ("acs_server_owners", "gauge", "UAVs that have an owner (expired leases too)."),
+            ("acs_server_worlds", "gauge", "Worlds stepped together."),
+            ("acs_server_uavs", "gauge", "UAVs per world.")):
+        metrics.describe(name, kind, text)
+    metrics.set("acs_server_worlds", worlds)
+    metrics.set("acs_server_uavs", uavs)
+    return metrics

@@ -20,6 +20,7 @@ from acs_bridge.assignment import check_assignment, merge_assignments, parse_ass
 from acs_bridge.history import DEFAULT_BYTES, DEFAULT_FRAMES, HistoryConfig
 from acs_bridge.host import Host, HostConfig
 from acs_bridge.lifecycle import stop_on_signals
+from acs_bridge.metrics import serve_metrics
 from acs_bridge.ownership import DEFAULT_LEASE_S
 from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
 from acs_bridge.shm_frames import shm_enabled_for
@@ -27,6 +28,7 @@ from acs_bridge.zenoh_config import add_zenoh_arguments, zenoh_options
 from launch.cli import (
     add_idle_timeout,
     add_log_level,
+    add_metrics,
     add_sim,
     command_parser,
     idle_limit,
@@ -117,6 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="recent frames kept for observers to refill gaps (acs/<sim>/history)")
     p.add_argument("--history-mb", type=positive_float, default=DEFAULT_BYTES / 2**20,
                    help="megabytes of recent frames kept at most")
+    add_metrics(p, "tick count and step time, frames, refusals by code, owners")
     add_log_level(p)
     return p
 
@@ -155,6 +158,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"acs-server: error: cannot open Zenoh session: {exc}", file=sys.stderr)
         return 2
     host = Host(engine, session, config)
+    exporter = None
+    if args.metrics is not None:
+        try:
+            exporter = serve_metrics(host.metrics, args.metrics)
+        except OSError as exc:
+            print(f"acs-server: error: cannot serve metrics on {args.metrics}: {exc}",
+                  file=sys.stderr)
+            host.close()
+            session.close()
+            return 2
+        log.info("metrics on http://%s:%d/metrics", *exporter.server_address[:2])
     info = engine.info
     log.info("serving %s on %s (%d UAVs, %d worlds, %s) as acs/%s run %s on %s",
              info.scenario, info.engine, info.n_agents, args.worlds, args.mode, args.sim,
@@ -165,6 +179,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         log.info("stopping after %d ticks (%d refused messages, %d timeouts)",
                  host.stepper.tick, host.refused, host.timeouts)
+        if exporter is not None:
+            exporter.shutdown()
         host.close()
         session.close()
     return 0

@@ -61,6 +61,7 @@ import torch
 from acs_bridge.client import Client, GatewayTimeoutError, IncompatibleRunError
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame, weights_to_bytes
+from acs_bridge.metrics import Metrics, serve_metrics
 from acs_bridge.session import (
     RouterUnreachableError,
 )
@@ -88,6 +89,7 @@ from launch.cli import (
     add_device,
     add_idle_timeout,
     add_log_level,
+    add_metrics,
     add_out,
     command_parser,
     idle_limit,
@@ -165,6 +167,8 @@ class Trainer:
         self.losses: dict[str, float] = {}
         self._taught = (0, 0)
         """Teacher corrections and labels counted at the last progress line."""
+        self.metrics = trainer_metrics()
+        """What ``acs-trainer --metrics`` serves, updated with every progress line."""
 
     def pace_ticks(self) -> int:
         """Ticks the agent may act per weights version: the ratio the hyperparameters set,
@@ -258,11 +262,16 @@ class Trainer:
         self._taught = counts
         if labelled:   # share of the UAV-steps since the last line the teacher corrected
             taught["teacher_corrected"] = round(corrected / labelled, 4)
-        emit(event, **{**snaps[0], **self.counters()}, **taught, sims=per_sim,
-             updates=self.learner.updates, dropped_updates=self.dropped,
-             noise_std=round(self.hp.exploration_std(self.acting_steps), 4),
-             buffer=len(self.replay), elapsed_s=round(time.monotonic() - self.start, 1),
-             lost_frames=sum(f.client.lost_frames for f in self.feeds), **loss)
+        line = {**snaps[0], **self.counters(), **taught, "sims": per_sim,
+                "updates": self.learner.updates, "dropped_updates": self.dropped,
+                "noise_std": round(self.hp.exploration_std(self.acting_steps), 4),
+                "buffer": len(self.replay),
+                "elapsed_s": round(time.monotonic() - self.start, 1),
+                "lost_frames": sum(f.client.lost_frames for f in self.feeds), **loss}
+        for name, key, _, _ in TRAINER_SERIES:
+            if isinstance(line.get(key), int | float):
+                self.metrics.set(name, line[key])
+        emit(event, **line)
 
     def done(self) -> bool:
         """Whether the run's minutes or updates are used up."""
@@ -312,6 +321,29 @@ class Trainer:
         self.progress("done")
 
 
+TRAINER_SERIES = (
+    ("acs_trainer_updates_total", "updates", "counter", "Learner updates."),
+    ("acs_trainer_updates_per_second", "updates_per_s", "gauge",
+     "Updates per second since the last progress line."),
+    ("acs_trainer_replay_size", "buffer", "gauge", "Transitions in the replay buffer."),
+    ("acs_trainer_transitions_total", "transitions", "counter", "Transitions stored."),
+    ("acs_trainer_episodes_total", "episodes", "counter", "Training episodes ended."),
+    ("acs_trainer_dropped_updates_total", "dropped_updates", "counter",
+     "Owed updates dropped because the learner fell behind."),
+    ("acs_trainer_weights_version", "weights_version", "gauge", "Actor weights published."),
+    ("acs_trainer_lost_frames_total", "lost_frames", "counter", "Frames never recovered."),
+)
+"""(metric, progress-line key, kind, help) of every trainer metric."""
+
+
+def trainer_metrics() -> Metrics:
+    """The trainer's metrics, declared (set from each progress line)."""
+    metrics = Metrics()
+    for name, _, kind, text in TRAINER_SERIES:
+        metrics.describe(name, kind, text)
+    return metrics
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``acs-trainer``."""
     p = command_parser("acs-trainer", __doc__)
@@ -344,6 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ask the training agent to pace acting to the updates")
     p.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
     add_device(p)
+    add_metrics(p, "updates, updates per second, replay size, transitions, episodes")
     add_log_level(p)
     return p
 
@@ -386,6 +419,14 @@ def _run(args: argparse.Namespace, clients: list[Client], argv: list[str] | None
     except (CheckpointError, ValueError) as exc:
         print(f"acs-trainer: error: {exc}", file=sys.stderr)
         return 2
+    exporter = None
+    if args.metrics is not None:
+        try:
+            exporter = serve_metrics(trainer.metrics, args.metrics)
+        except OSError as exc:
+            print(f"acs-trainer: error: cannot serve metrics on {args.metrics}: {exc}",
+                  file=sys.stderr)
+            return 2
     try:
         trainer.run(stop)
     except IncompatibleRunError as exc:
@@ -395,6 +436,8 @@ def _run(args: argparse.Namespace, clients: list[Client], argv: list[str] | None
     finally:
         for feed in trainer.feeds:
             feed.publisher.close()
+        if exporter is not None:
+            exporter.shutdown()
     return 0
 
 

@@ -15,7 +15,8 @@ parser with :func:`command_parser` and takes its shared flags from here:
 - ``--progress-every SECONDS`` (:func:`add_progress_every`): a progress line on stderr that
   often; ``0`` means none;
 - ``--log-level`` and ``--log-format text|json`` (:func:`add_log_level`);
-- ``--device`` (:func:`add_device`): where a learner's networks and updates run.
+- ``--device`` (:func:`add_device`): where a learner's networks and updates run;
+- ``--metrics [HOST:]PORT`` (:func:`add_metrics`): a Prometheus endpoint.
 
 Numbers are checked by the argparse types :func:`positive_int`, :func:`non_negative_int`,
 :func:`positive_float`, :func:`non_negative_float` and :func:`port`, so a bad value is an
@@ -32,6 +33,7 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
+from acs_bridge.metrics import DEFAULT_HOST, parse_address
 from acs_bridge.session import add_server_endpoint_argument
 from launch.logs import LOG_FORMAT_ENV, LOG_FORMATS, default_log_format
 
@@ -142,6 +144,22 @@ def add_device(parser: argparse.ArgumentParser, default: str = "cpu") -> None:
                         help="where the learner's networks, its sampled batches and its "
                         "updates live: cpu, cuda, or auto (cuda where torch sees a CUDA "
                         "device, else cpu)")
+
+
+def metrics_address(text: str) -> str:
+    """argparse type of ``--metrics``: ``PORT`` or ``HOST:PORT``, checked."""
+    try:
+        parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def add_metrics(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--metrics [HOST:]PORT``: serve Prometheus metrics there (:mod:`acs_bridge.metrics`)."""
+    parser.add_argument("--metrics", default=None, metavar="[HOST:]PORT", type=metrics_address,
+                        help=f"serve Prometheus metrics ({what}) on http://HOST:PORT/metrics; "
+                        f"HOST defaults to {DEFAULT_HOST}; off unless given")
 
 
 def add_log_level(parser: argparse.ArgumentParser, default: str = "INFO") -> None:

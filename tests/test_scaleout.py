@@ -7,6 +7,7 @@ import json
 import re
 import signal
 import subprocess
+import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -78,8 +79,10 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
     router = free_loopback_endpoint()
     start_router(procs, router)
     own = start_servers(procs, router, SIMS)
+    metrics_port = int(free_loopback_endpoint().rsplit(":", 1)[1])
     trainer = start(module(
         "apps.trainer", "--sim", ",".join(SIMS), "--connect", router, "--algo", "maddpg",
+        "--metrics", str(metrics_port),
         "--set", "warmup_steps=60", "--set", "batch_size=32", "--set", "buffer_size=2000",
         "--publish-every", "5", "--progress-every", "0.5", "--minutes", "2", "--out",
         str(tmp_path / "run")), stdout=subprocess.PIPE, text=True)
@@ -99,6 +102,11 @@ def test_one_trainer_learns_from_three_servers_through_a_router(
     # before the last agent starts, and an agent started last may not have had weights yet)
     wait_for_line(trainer, lambda line: fed_by_every_sim(line) and all(
         newest_version(log) > 0 for log in logs.values()), timeout_s=150)
+    with urllib.request.urlopen(f"http://127.0.0.1:{metrics_port}/metrics", timeout=10) as got:
+        scraped = dict(line.rsplit(" ", 1) for line in got.read().decode().splitlines()
+                       if line and not line.startswith("#"))
+    assert float(scraped["acs_trainer_updates_total"]) > 0, scraped
+    assert float(scraped["acs_trainer_replay_size"]) > 0, scraped
     trainer.send_signal(signal.SIGTERM)
     output, _ = trainer.communicate(timeout=60)
     assert trainer.returncode == 0, output
