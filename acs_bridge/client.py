@@ -77,6 +77,9 @@ DEFAULT_INBOX_BYTES = 256 * 2**20
 """Bytes an observer's inbox holds before dropping the oldest."""
 
 
+NOTICE_CODES = frozenset({"engine_failed", "duplicate_agent"})
+"""Error codes that report something to an agent rather than refuse one of its commands:
+they never count as a refusal (:meth:`Client._raise_own_errors`, acs-agent's watch)."""
 RESTART_CODES = frozenset({"future_tick", "stale_tick"})
 """Refusal codes a restarted server gives a command of the old run's ticks."""
 
@@ -116,21 +119,33 @@ class Client:
         self._own_session = session is None
         self._closed = False
         self.session = session or open_client(connect, timeout_s, zenoh_options)
-        inbox = Inbox(inbox_frames, inbox_bytes) if observer else Inbox()
+        self._subscribers: list[zenoh.Subscriber] = []
+        self.presence: Presence | None = None
+        self._commands: zenoh.Publisher | None = None
+        """Command publisher; ``None`` for a listen-only client (``commands=False``)."""
+        try:   # no server, a foreign info...: what was declared goes with the error
+            self._start(commands, join, Inbox(inbox_frames, inbox_bytes) if observer
+                        else Inbox())
+        except BaseException:
+            self.close()
+            raise
+
+    def _start(self, commands: bool, join: str, inbox: Inbox) -> None:
+        """Declare the subscribers and the publisher, read ``info``, set up the feed."""
         self._errors: WakeQueue[bytes] = WakeQueue()
         self._subscribers = self._subscribe(inbox)
-        self.presence = Presence(self.session, sim)
-        self._commands = (self.session.declare_publisher(
-            keys.command(sim, agent), congestion_control=zenoh.CongestionControl.BLOCK)
-            if commands else None)
-        """Command publisher; ``None`` for a listen-only client (``commands=False``)."""
-        self._runs = RunFollower(self.session, sim, self.presence, self.rejected,
-                                 ask(self.session, keys.info(sim), info_from_message,
-                                     self.rejected, timeout_s))
+        self.presence = Presence(self.session, self.sim)
+        if commands:
+            self._commands = self.session.declare_publisher(
+                keys.command(self.sim, self.agent),
+                congestion_control=zenoh.CongestionControl.BLOCK)
+        self._runs = RunFollower(self.session, self.sim, self.presence, self.rejected,
+                                 ask(self.session, keys.info(self.sim), info_from_message,
+                                     self.rejected, self.timeout_s))
         self._check = FrameChecker(self.sim, self.rejected, lambda: self._runs.info)
         self.latest: Frame | None = None
         self._filler = (GapFiller(self.run, self._fetch_history, from_start=join == "start")
-                        if observer else None)
+                        if self.observer else None)
         self._feed: Feed = (FrameFeed(inbox, self._check, self._latest_once)
                             if self._filler is None else MonitorFeed(inbox, self._check,
                                                                      self._filler))
@@ -337,6 +352,7 @@ class Client:
         for error in self.errors():
             if error["code"] == "engine_failed":   # the server exits: wait_frame sees it go
                 log.error("%s: the server's engine failed: %s", self.sim, error["reason"])
+            if error["code"] in NOTICE_CODES:
                 continue
             if error.get("agent") != self.agent or error.get("command_tick") not in (
                     None, sent_tick):
@@ -356,13 +372,15 @@ class Client:
 
     def close(self) -> None:
         """Undeclare subscribers and publisher; close the session if this client opened it.
-        A second call does nothing (Zenoh refuses to undeclare twice)."""
+        A second call does nothing (Zenoh refuses to undeclare twice). A client never closed
+        is closed at exit (:mod:`acs_bridge.exit_close`), so it cannot keep Python alive."""
         if self._closed:
             return
         self._closed = True
         for sub in self._subscribers:
             sub.undeclare()
-        self.presence.close()
+        if self.presence is not None:
+            self.presence.close()
         if self._commands is not None:
             self._commands.undeclare()
         if self._own_session:

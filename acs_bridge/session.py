@@ -5,12 +5,14 @@ The server opens its session in ``router`` mode listening on an endpoint; client
 separated endpoints) override the defaults; flags override the environment. A Zenoh config
 file and ``KEY:VALUE`` overrides (:mod:`acs_bridge.zenoh_config`) can add anything else,
 TLS, user/password authentication and access control among them (docs/security.md).
+Every session opened here is closed at exit if nobody closed it (:mod:`acs_bridge.exit_close`).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import json
 import os
 import socket
@@ -18,6 +20,7 @@ import time
 
 import zenoh
 
+from acs_bridge.exit_close import close_at_exit
 from acs_bridge.zenoh_config import (
     ZenohOptions,
     add_zenoh_arguments,
@@ -104,16 +107,44 @@ class RouterStartError(ConnectionError):
     """A router-mode session could not be opened (busy port, bad TLS files, ...)."""
 
 
+def _busy(endpoints: list[str]) -> int | None:
+    """The port of the first ``tcp``/``tls`` endpoint that cannot be bound (in use), if any."""
+    for endpoint in endpoints:
+        protocol, _, address = endpoint.partition("/")
+        host, _, port = address.split("#")[0].rpartition(":")
+        if protocol not in ("tcp", "tls") or not port.isdigit():
+            continue
+        try:
+            with socket.socket(socket.AF_INET6 if ":" in host.strip("[]") else socket.AF_INET
+                               ) as probe:
+                probe.bind((host.strip("[]"), int(port)))
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                return int(port)
+    return None
+
+
+def port_hint(port: int) -> str:
+    """How to pick another port than ``port``, which is in use."""
+    return (f"port {port} is in use by another process (another server?): listen on another "
+            f"with --listen tcp/127.0.0.1:PORT or {LISTEN_ENV}=tcp/127.0.0.1:PORT, and "
+            f"connect clients with --connect or {CONNECT_ENV} (acs-up moves compose.yaml's "
+            f"servers with --port 7447=PORT)")
+
+
 def open_router(listen: str | list[str] | None = None,
                 connect: str | list[str] | None = None,
                 zenoh_options: ZenohOptions | None = None) -> zenoh.Session:
-    """Open a router-mode session (what a server, or a standalone router, uses)."""
+    """Open a router-mode session (what a server, or a standalone router, uses); a busy
+    port's error says how to pick another."""
     config = session_config("router", listen=listen, connect=connect,
                             zenoh_options=zenoh_options)
     try:
-        return zenoh.open(config)
+        return close_at_exit(zenoh.open(config))
     except zenoh.ZError as exc:
-        raise RouterStartError(clean_error(exc)) from None
+        port = _busy(configured_endpoints(config, "listen/endpoints", "router"))
+        hint = "" if port is None else f"; {port_hint(port)}"
+        raise RouterStartError(clean_error(exc) + hint) from None
 
 
 class RouterUnreachableError(ConnectionError):
@@ -169,8 +200,8 @@ def open_client(connect: str | list[str] | None = None, timeout_s: float = 10.0,
     refusals = 0
     while True:
         try:
-            return zenoh.open(_with_retry(session_config("client", connect=connect,
-                                                         zenoh_options=options)))
+            return close_at_exit(zenoh.open(_with_retry(
+                session_config("client", connect=connect, zenoh_options=options))))
         except zenoh.ZError as exc:
             listening = _reachable(endpoints) if options.active else None
             refusals = refusals + 1 if listening else 0

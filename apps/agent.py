@@ -28,15 +28,16 @@ flies at start. With the hyperparameter ``demo_worlds`` D, ``--train`` flies wor
 The agent joins at the server's latest frame, then answers each new frame of every world
 with one command for all UAVs. When the server restarts (a new run), it answers the new
 run's current frame, its policy state reset. It warns (at most once a second) when another
-agent tries to command its UAVs, or owns the UAVs it commands (``owner_conflict``). It
-exits after ``--episodes`` finished episodes (counted over all worlds), after ``--max-ticks``
-answered ticks, on SIGINT/SIGTERM, or when the server has been silent for
-``--idle-timeout`` seconds.
+agent tries to command its UAVs, or owns the UAVs it commands (``owner_conflict``). One
+process flies as one ``--agent`` name: a second one started with the same name exits 2 at
+once, saying so, before it sends a command (:mod:`acs_bridge.agent_claim`). It exits after
+``--episodes`` finished episodes (counted over all worlds), after ``--max-ticks`` answered
+ticks, on SIGINT/SIGTERM, or when the server has been silent for ``--idle-timeout`` seconds.
 
 Exit status: 0 when it flew; 2 when it could not start (no server, an unusable checkpoint or
-policy); 1 when flying failed: ``--max-refusals`` commands in a row refused by the server (or
-every command refused), or the policy produced NaN or infinite actions
-(:mod:`apps.command_watch`), each with the reason on stderr.
+policy, its ``--agent`` name taken); 1 when flying failed: ``--max-refusals`` commands in a
+row refused by the server (or every command refused), or the policy produced NaN or
+infinite actions (:mod:`apps.command_watch`), each with the reason on stderr.
 """
 
 from __future__ import annotations
@@ -54,12 +55,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from acs_bridge.client import Client, GatewayError, GatewayTimeoutError, IncompatibleRunError
+from acs_bridge.agent_claim import DuplicateAgentError, claim_agent
+from acs_bridge.client import Client, GatewayError, IncompatibleRunError
 from acs_bridge.engine import EngineInfo
 from acs_bridge.events import EventKind
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame
-from acs_bridge.session import RouterUnreachableError
 from acs_bridge.zenoh_config import zenoh_options
 from agents.learn.checkpoint import CheckpointError
 from agents.pilots.decisions import FramePolicy
@@ -91,6 +92,8 @@ from launch.cli import (
     positive_float,
     positive_int,
 )
+from launch.connect import connect
+from launch.logs import setup_logging
 
 log = logging.getLogger("acs.agent")
 
@@ -108,6 +111,9 @@ class ScriptedPolicy:
         """Speeds and directions answering ``frame``."""
         return self.policy.act(frame.state.obs)
 
+
+SPEED_RANGE_REFUSAL = "speed range differs"
+"""What a checkpoint's refusal of the engine's speed range says (``check_compatible``)."""
 
 POLICIES: dict[str, Callable[[EngineInfo], FramePolicy]] = {
     "greedy": lambda info: ScriptedPolicy(GreedyPolicy(info)),
@@ -323,10 +329,15 @@ def make_policy(args: argparse.Namespace, client: Client,
         log.info("flying %s with %s (%s)", list(info.agents), args.checkpoint, external.algo)
         return external
     if args.checkpoint is not None:
-        policy = LearnedPolicy.from_checkpoint(args.checkpoint, info,
-                                               clamp_speed=args.clamp_speed,
-                                               noise_std=args.noise,
-                                               rng=rng)
+        try:
+            policy = LearnedPolicy.from_checkpoint(args.checkpoint, info,
+                                                   clamp_speed=args.clamp_speed,
+                                                   noise_std=args.noise, rng=rng)
+        except CheckpointError as exc:
+            if SPEED_RANGE_REFUSAL not in str(exc):
+                raise
+            raise CheckpointError(f"{exc}; --clamp-speed (acs-agent, acs-eval) flies it "
+                                  "anyway, its speeds clipped into the engine's range") from None
         log.info("flying %s with %s (%s)", list(info.agents), args.checkpoint,
                  policy.learner.algo)
         return policy
@@ -348,18 +359,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.shipped and (args.checkpoint is not None or args.train):
         parser.error("--shipped flies the shipped policy: give no CHECKPOINT and no --train")
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    setup_logging(args)
     torch.set_num_threads(1)
-    try:  # a signal while connecting ends the process at once: nothing to flush yet
-        client = Client(sim=args.sim, connect=args.connect, agent=args.agent,
-                        timeout_s=args.connect_timeout, zenoh_options=zenoh_options(args))
-    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
-        print(f"acs-agent: error: {exc}", file=sys.stderr)
-        return 2
+    client = connect("acs-agent", sim=args.sim, connect=args.connect, agent=args.agent,
+                     timeout_s=args.connect_timeout, zenoh_options=zenoh_options(args))
     stop = stop_on_signals()
     with client:
         feed = WeightsFeed(client.session, args.sim)
+        claim = None
         try:
+            claim = claim_agent(client.session, client.sim, client.agent)
             policy = make_policy(args, client, feed)
             limits = StopConditions(args.episodes, args.max_ticks,
                                     idle_limit(args.idle_timeout), args.max_refusals)
@@ -370,7 +379,7 @@ def main(argv: list[str] | None = None) -> int:
                 log.info("flying %s", flight.describe())
                 policy = with_options(policy, client.info.engine, args.train, flight)
             ticks, episodes = fly(client, policy, stop, limits, follower)
-        except (CheckpointError, ValueError) as exc:
+        except (CheckpointError, ValueError, DuplicateAgentError) as exc:
             print(f"acs-agent: error: {exc}", file=sys.stderr)
             return 2
         except GatewayError as exc:
@@ -381,6 +390,8 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         finally:
             feed.close()
+            if claim is not None:
+                claim.close()
     log.info("answered %d ticks, saw %d episodes end", ticks, episodes)
     return 0
 
@@ -388,7 +399,9 @@ def main(argv: list[str] | None = None) -> int:
 EXIT_CODES = {0: "flew until a limit, a signal or an idle server",
               1: "flying failed: --max-refusals commands in a row refused, or a NaN or "
                  "infinite action",
-              2: "could not start: bad flags, no server, an unusable checkpoint or policy"}
+              2: "could not start: bad flags, no server, an unusable checkpoint or policy, "
+                 "or another process already flies as this --agent",
+              130: "interrupted (Ctrl-C) while connecting"}
 """What each exit status of ``acs-agent`` means."""
 
 

@@ -42,14 +42,15 @@ from launch.cli import (
     add_connection,
     add_idle_timeout,
     add_log_level,
+    add_progress_every,
     add_sim,
     command_parser,
     int_within,
-    non_negative_float,
     non_negative_int,
     port,
     positive_int,
 )
+from launch.logs import setup_logging
 from launch.output import say
 
 if TYPE_CHECKING:  # imported when run: a missing opendis is then a clear error, not a trace
@@ -86,8 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-ticks", type=positive_int, default=None,
                    help="exit after sending this many ticks")
     add_idle_timeout(p, 60.0, "no frame has come")
-    p.add_argument("--progress-every", type=non_negative_float, default=10.0,
-                   metavar="SECONDS", help="seconds between progress lines on stderr (0: none)")
+    add_progress_every(p, 10.0, "ticks sent")
     p.add_argument("--nice", type=int_within(0, 19), default=10,
                    help="lower this process's CPU priority by this much (0: leave it)")
     add_log_level(p)
@@ -210,7 +210,7 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``acs-dis``."""
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    setup_logging(args)
     if args.nice > 0:
         os.nice(args.nice)  # before any thread starts, so Zenoh's inherit it
     stop = stop_on_signals()

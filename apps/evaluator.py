@@ -5,11 +5,13 @@
 It only listens to frames, so it can watch any agent fly any engine. It is an observer
 (:class:`~acs_bridge.client.Client` with ``observer=True``): it follows the lossy ``monitor``
 key, so stopping it never slows the simulation, and refills what it missed from the server's
-history, from the run's first frame on, as far back as the history holds (episode 0 is
-evaluated even when the server published it before the evaluator subscribed); whatever
-could not be recovered is reported
-(``lost_frames``). A server restart closes the episodes in progress as interrupted (never
-counted) and the report keeps runs apart (``runs``; one table row per run).
+history, from the run's first frame on, as far back as the history holds (an episode in
+progress when it subscribed is evaluated whole); whatever could not be recovered is reported
+(``lost_frames``). It counts the episodes that end after it started (after the server's
+latest frame when it connected): episodes the history holds that had already ended were
+flown before it, perhaps by another policy, and are only counted in ``ended_before_start``;
+``--from-history`` counts them too. A server restart closes the episodes in progress as
+interrupted (never counted) and the report keeps runs apart (``runs``; one table row per run).
 It prints a line per finished episode, and at the end (episodes reached, Ctrl-C, SIGTERM or
 an idle server) the totals as a Markdown table; ``--out`` writes the report atomically,
 before anything is printed (a launcher gone from the other end of stdout cannot lose it).
@@ -41,9 +43,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TextIO
 
-from acs_bridge.client import Client, GatewayTimeoutError, IncompatibleRunError
+from acs_bridge.client import Client, GatewayError, IncompatibleRunError
 from acs_bridge.lifecycle import stop_on_signals
-from acs_bridge.session import RouterUnreachableError
 from acs_bridge.zenoh_config import zenoh_options
 from agents.evaluation.completeness import exit_status, mark_completeness, stop_reason
 from agents.evaluation.episode_log import DEFAULT_KEPT_EPISODES, EpisodeLog
@@ -56,13 +57,16 @@ from launch.cli import (
     add_idle_timeout,
     add_log_level,
     add_out,
+    add_progress_every,
     add_sim,
     command_parser,
     idle_limit,
     non_negative_int,
     positive_int,
 )
+from launch.connect import connect
 from launch.heap import HeapRelease
+from launch.logs import setup_logging
 from launch.output import say
 from launch.stack import EVALUATOR, READY_LINES
 
@@ -72,16 +76,53 @@ READY_LINE = READY_LINES[EVALUATOR]
 """Printed on stdout once subscribed, so launchers can start the agent after it."""
 
 
+def start_point(client: Client) -> tuple[str, int] | None:
+    """``(run, tick)`` of the server's latest frame now: episodes ending later count (None:
+    the server has no frame to give, so every episode counts)."""
+    try:
+        frame = client.fetch_latest()
+    except GatewayError:
+        return None
+    return frame.run, frame.tick
+
+
+class Progress:
+    """A line on stderr every ``every_s`` seconds (never for None) saying how far it is."""
+
+    def __init__(self, every_s: float | None, episodes: int | None) -> None:
+        self.every_s = every_s
+        self.episodes = episodes
+        self._next = time.monotonic() + (every_s or 0.0)
+
+    def maybe(self, book: EpisodeLog) -> None:
+        """Print the line if it is time."""
+        if self.every_s is None or time.monotonic() < self._next:
+            return
+        self._next = time.monotonic() + self.every_s
+        of = "" if self.episodes is None else f" of {self.episodes}"
+        text = f"acs-evaluator: {book.episodes}{of} episodes"
+        if book.episodes:
+            totals = book.total.summary()
+            text += (f" (success {100 * totals['success_rate']:.1f} %, "
+                     f"{totals['steps_per_episode']:.1f} steps per episode)")
+        say(text, sys.stderr)
+
+
 def evaluate(client: Client, episodes: int | None, stop: threading.Event,
-             idle_timeout_s: float | None, book: EpisodeLog | None = None) -> EpisodeLog:
+             idle_timeout_s: float | None, book: EpisodeLog | None = None,
+             counts_after: tuple[str, int] | None = None,
+             progress_s: float | None = None) -> EpisodeLog:
     """Collect episodes from the frame stream into ``book`` (a new :class:`EpisodeLog` if
-    None) until a limit, a stop, or silence; return it."""
+    None) until a limit, a stop, or silence; return it. Episodes ending by ``counts_after``
+    (``(run, tick)``) are not counted; with ``progress_s``, a progress line that often."""
     book = EpisodeLog() if book is None else book
-    tracker = EpisodeTracker(client.info.engine.n_targets)
+    tracker = EpisodeTracker(client.info.engine.n_targets, counts_after)
     heap = HeapRelease()
+    progress = Progress(progress_s, episodes)
     last_frame = time.monotonic()
     while not stop.is_set() and (episodes is None or book.episodes < episodes):
         heap.maybe()
+        progress.maybe(book)
         try:
             frame = client.next_frame(timeout_s=0.25)
         except IncompatibleRunError as exc:
@@ -131,6 +172,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes-jsonl", type=Path, default=None, metavar="FILE",
                    help="also write every finished episode to FILE, one JSON line each")
     p.add_argument("--label", default=None, help="row label of the Markdown table")
+    add_progress_every(p, 0.0, "episodes done; a line per episode at --log-level INFO")
+    p.add_argument("--from-history", action="store_true",
+                   help="also count the episodes that had ended before it started, as far "
+                   "back as the server's history holds (default: only those that end after)")
     add_idle_timeout(p, 60.0, "no frame has come")
     add_log_level(p)
     return p
@@ -158,19 +203,17 @@ def main(argv: list[str] | None = None) -> int:
         if path is not None and (problem := unwritable(path)) is not None:
             print(f"acs-evaluator: error: {flag} {path}: {problem}", file=sys.stderr)
             return 2
-    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
-    try:  # a signal while connecting ends the process at once: nothing to flush yet
-        client = Client(sim=args.sim, connect=args.connect, agent="evaluator",
-                        timeout_s=args.connect_timeout, commands=False, observer=True,
-                        zenoh_options=zenoh_options(args))
-    except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
-        print(f"acs-evaluator: error: {exc}", file=sys.stderr)
-        return 2
+    setup_logging(args)
+    client = connect("acs-evaluator", sim=args.sim, connect=args.connect,
+                     agent="evaluator", timeout_s=args.connect_timeout, commands=False,
+                     observer=True, zenoh_options=zenoh_options(args))
     stop = stop_on_signals()
     with client, episode_stream(args.episodes_jsonl) as stream:
+        counts_after = None if args.from_history else start_point(client)
         say(READY_LINE)
         book = evaluate(client, args.episodes, stop, idle_limit(args.idle_timeout),
-                        EpisodeLog(args.keep_episodes, stream))
+                        EpisodeLog(args.keep_episodes, stream), counts_after,
+                        args.progress_every or None)
         info = client.info
         account = (client.lost_frames, client.lost, client.before_join,
                    client.rejected.as_dict())
@@ -206,7 +249,8 @@ def finish(report: dict, args: argparse.Namespace) -> int:
 
 EXIT_CODES = {0: "the episodes asked for were evaluated, or a signal stopped it after one",
               1: "no episode finished, or fewer than --episodes before the frames stopped",
-              2: "could not start: bad flags, an unwritable --out, no server"}
+              2: "could not start: bad flags, an unwritable --out, no server",
+              130: "interrupted (Ctrl-C) while connecting"}
 """What each exit status of ``acs-evaluator`` means."""
 
 

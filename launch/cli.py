@@ -12,8 +12,11 @@ parser with :func:`command_parser` and takes its shared flags from here:
   start for its server to answer;
 - ``--out PATH`` (:func:`add_out`): where the command writes what it makes (a report, a
   recording, a run folder);
-- ``--log-level`` (:func:`add_log_level`);
-- ``--device`` (:func:`add_device`): where a learner's networks and updates run.
+- ``--progress-every SECONDS`` (:func:`add_progress_every`): a progress line on stderr that
+  often; ``0`` means none;
+- ``--log-level`` and ``--log-format text|json`` (:func:`add_log_level`);
+- ``--device`` (:func:`add_device`): where a learner's networks and updates run;
+- ``--metrics [HOST:]PORT`` (:func:`add_metrics`): a Prometheus endpoint.
 
 Numbers are checked by the argparse types :func:`positive_int`, :func:`non_negative_int`,
 :func:`positive_float`, :func:`non_negative_float` and :func:`port`, so a bad value is an
@@ -30,7 +33,9 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
+from acs_bridge.metrics import DEFAULT_HOST, parse_address
 from acs_bridge.session import add_server_endpoint_argument
+from launch.logs import LOG_FORMAT_ENV, LOG_FORMATS, default_log_format
 
 SIM_ENV = "ACS_SIM"
 """Environment variable a command's ``--sim`` defaults to."""
@@ -119,6 +124,13 @@ def idle_limit(seconds: float) -> float | None:
     return seconds if seconds > 0 else None
 
 
+def add_progress_every(parser: argparse.ArgumentParser, default: float, what: str) -> None:
+    """``--progress-every``: a line on stderr saying ``what`` every that many seconds; 0: none."""
+    parser.add_argument("--progress-every", type=non_negative_float, default=default,
+                        metavar="SECONDS",
+                        help=f"seconds between progress lines on stderr ({what}; 0: none)")
+
+
 def add_out(parser: argparse.ArgumentParser, what: str, default: Path | None = None) -> None:
     """``--out PATH``: where the command writes ``what``."""
     parser.add_argument("--out", type=Path, default=default, metavar="PATH",
@@ -134,10 +146,30 @@ def add_device(parser: argparse.ArgumentParser, default: str = "cpu") -> None:
                         "device, else cpu)")
 
 
+def metrics_address(text: str) -> str:
+    """argparse type of ``--metrics``: ``PORT`` or ``HOST:PORT``, checked."""
+    try:
+        parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def add_metrics(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--metrics [HOST:]PORT``: serve Prometheus metrics there (:mod:`acs_bridge.metrics`)."""
+    parser.add_argument("--metrics", default=None, metavar="[HOST:]PORT", type=metrics_address,
+                        help=f"serve Prometheus metrics ({what}) on http://HOST:PORT/metrics; "
+                        f"HOST defaults to {DEFAULT_HOST}; off unless given")
+
+
 def add_log_level(parser: argparse.ArgumentParser, default: str = "INFO") -> None:
-    """``--log-level``: how much the command logs on stderr."""
+    """``--log-level``: how much the command logs on stderr; ``--log-format``: as plain
+    lines or JSON lines (:mod:`launch.logs`)."""
     parser.add_argument("--log-level", default=default, choices=LOG_LEVELS,
                         help="how much to log on stderr")
+    parser.add_argument("--log-format", default=default_log_format(), choices=LOG_FORMATS,
+                        help=f"log lines as plain text or one JSON object each (default: "
+                        f"${LOG_FORMAT_ENV}, else text)")
 
 
 def _number(text: str, kind: type[int] | type[float]) -> int | float:
