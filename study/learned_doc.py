@@ -98,11 +98,11 @@ def goal_lines(goal_list: list[Goal], groups: dict[str, list[RunRecord]]) -> lis
         reached, missed = goal_status(goal, m, rival)
         seeds = len(candidates[best])
         if seeds < SEEDS_NEEDED:
-            verdict = f"**not judged**: {seeds} of the {SEEDS_NEEDED} seeds it needs have run"
+            verdict = f"**not judged**: {seeds} of {SEEDS_NEEDED} seeds run"
         else:
             verdict = "**reached**" if reached else "**missed**: " + "; ".join(missed)
         lines.append(f"- {goal.task}, {goal.algo} (best group `{best}`, "
-                     f"{len(candidates[best])} seeds): {m['success_rate']:.1%} success, "
+                     f"{seeds} seed{'' if seeds == 1 else 's'}): {m['success_rate']:.1%} success, "
                      f"{m['steps_per_episode']:.1f} steps, "
                      f"{m['arrivals_per_episode']:.2f} arrivals — {verdict}")
     return lines

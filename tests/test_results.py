@@ -205,7 +205,7 @@ def test_learned_goals_are_judged_on_three_seeds_and_each_group_says_what_it_cha
                "wargame3-mardpg-alone-ego-teach": "memory"}
     text = "\n".join(learned_parts(records, goals, changes))
     assert "- wargame3, mardpg (best group `wargame3-mardpg-alone-ego-teach`, 2 seeds): " \
-        "95.0% success" in text and "**not judged**: 2 of the 3 seeds it needs" in text
+        "95.0% success" in text and "**not judged**: 2 of 3 seeds run" in text
     assert "- wargame3, maddpg (best group `wargame3-maddpg-alone-ego-teach`, 3 seeds): " \
         "90.0% success, 240.0 steps, 3.00 arrivals — **reached**" in text
     assert "- `wargame3-maddpg-alone-ego-teach`: no memory" in text
