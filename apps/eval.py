@@ -129,7 +129,7 @@ def checkpoint_plan(args: argparse.Namespace) -> Plan:
 def scripted_plan(args: argparse.Namespace) -> Plan:
     """The plan of a scripted policy (``ValueError`` for flags that are for checkpoints)."""
     name = str(args.checkpoint)
-    if flight_argv(args) != ["--flight", DEFAULT_FLIGHT] or args.clamp_speed:
+    if flight_argv(args) not in ([], ["--flight", DEFAULT_FLIGHT]) or args.clamp_speed:
         raise ValueError(f"the flight flags and --clamp-speed are for checkpoints, not for "
                          f"the scripted {name} policy")
     spec = ServerSpec(scenario=args.scenario or "wargame", agents=args.agents or 3,

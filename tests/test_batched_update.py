@@ -151,22 +151,26 @@ def test_a_state_saved_by_per_agent_modules_resumes_the_same_training(algo: str)
         resumed.load_state_dict(bad)
 
 
-def _per_agent_actions(payload: dict[str, Any], obs: np.ndarray) -> np.ndarray:
+def _per_agent_actions(payload: dict[str, Any], obs: np.ndarray, learner: Any) -> np.ndarray:
     """Actions of a checkpoint's per-agent actor modules, agent by agent, over (T, K, N, D)
-    observations (recurrent actors carry their state from step to step)."""
+    observations (recurrent actors carry their state from step to step); an actor that sees
+    the ``ego`` view gets it, and its direction turned back to east/north, from ``learner``."""
     arch, hp = payload["architecture"], payload["hparams"]
-    out = []
+    size, out = learner.actor_input_size, []
     for i, weights in enumerate(payload["learner"]["actors"]):
+        raw = torch.from_numpy(obs[:, :, i])                             # (T, K, D)
+        seen = learner._actor_in(raw)
         if arch["algo"] == "maddpg":
-            actor = Actor(arch["obs_size"], ACTION_SIZE, hp["hidden"])
+            actor = Actor(size, ACTION_SIZE, hp["hidden"])
             actor.load_state_dict(weights)
-            out.append(actor(torch.from_numpy(obs[:, :, i])).detach().numpy())
-            continue
-        actor = RecurrentActor(arch["obs_size"], ACTION_SIZE, hp["hidden"], hp["lstm_hidden"])
-        actor.load_state_dict(weights)
-        seq = torch.from_numpy(obs[:, :, i]).transpose(0, 1)           # (K, T, D)
-        actions, _ = actor(seq, unpack_state(torch.zeros(seq.shape[0], 2, hp["lstm_hidden"])))
-        out.append(actions.transpose(0, 1).detach().numpy())
+            pre = actor.preactivation(seen)
+        else:
+            actor = RecurrentActor(size, ACTION_SIZE, hp["hidden"], hp["lstm_hidden"])
+            actor.load_state_dict(weights)
+            zero = unpack_state(torch.zeros(seen.shape[1], 2, hp["lstm_hidden"]))
+            pre, _ = actor.preactivation(seen.transpose(0, 1), zero)     # (K, T, A)
+            pre = pre.transpose(0, 1)
+        out.append(torch.tanh(learner._actor_out(pre, raw)).detach().numpy())
     return np.stack(out, axis=2)
 
 
@@ -180,7 +184,8 @@ def test_shipped_checkpoints_fly_as_their_per_agent_modules(path: str) -> None:
     for frame in obs:
         actions, state = learner.act(frame, state)
         acted.append(actions)
-    np.testing.assert_allclose(np.stack(acted), _per_agent_actions(payload, obs), atol=1e-6)
+    np.testing.assert_allclose(np.stack(acted), _per_agent_actions(payload, obs, learner),
+                               atol=1e-6)
 
 
 # ---- shared parameters --------------------------------------------------------------------

@@ -77,6 +77,7 @@ def flown() -> tuple[EngineInfo, tuple[bytes, ...]]:
 def gateway_events(backend: LocalBackend) -> None:
     """Every gateway event for the next frame, beyond the cap (so ``events_dropped`` too)."""
     stepper = backend.stepper
+    stepper.report(events.duplicate_agent("a", ["s1", "s2"], 0))
     for i in range(stepper.max_gateway_events + 2):
         stepper.report(events.command_timeout(["uav_1"], i) if i % 2 else
                        events.owner_conflict("b", "a", ["uav_0"], i))
