@@ -11,6 +11,7 @@ is nobody else's business.
 from __future__ import annotations
 
 import math
+import sys
 import threading
 from collections.abc import Sequence
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -144,3 +145,16 @@ def serve_metrics(metrics: Metrics, address: str) -> ThreadingHTTPServer:
     server.daemon_threads = True
     threading.Thread(target=server.serve_forever, name="metrics", daemon=True).start()
     return server
+
+
+def start_exporter(command: str, metrics: Metrics, address: str | None
+                   ) -> ThreadingHTTPServer | None:
+    """:func:`serve_metrics` for a command's ``--metrics`` (None when not given); a port that
+    cannot be bound is said on stderr as ``COMMAND: error: ...`` and raises ``OSError``."""
+    if address is None:
+        return None
+    try:
+        return serve_metrics(metrics, address)
+    except OSError as exc:
+        print(f"{command}: error: cannot serve metrics on {address}: {exc}", file=sys.stderr)
+        raise

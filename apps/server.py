@@ -20,7 +20,7 @@ from acs_bridge.assignment import check_assignment, merge_assignments, parse_ass
 from acs_bridge.history import DEFAULT_BYTES, DEFAULT_FRAMES, HistoryConfig
 from acs_bridge.host import Host, HostConfig
 from acs_bridge.lifecycle import stop_on_signals
-from acs_bridge.metrics import serve_metrics
+from acs_bridge.metrics import start_exporter
 from acs_bridge.ownership import DEFAULT_LEASE_S
 from acs_bridge.session import DEFAULT_ENDPOINT, LISTEN_ENV, open_router
 from acs_bridge.shm_frames import shm_enabled_for
@@ -158,16 +158,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"acs-server: error: cannot open Zenoh session: {exc}", file=sys.stderr)
         return 2
     host = Host(engine, session, config)
-    exporter = None
-    if args.metrics is not None:
-        try:
-            exporter = serve_metrics(host.metrics, args.metrics)
-        except OSError as exc:
-            print(f"acs-server: error: cannot serve metrics on {args.metrics}: {exc}",
-                  file=sys.stderr)
-            host.close()
-            session.close()
-            return 2
+    try:
+        exporter = start_exporter("acs-server", host.metrics, args.metrics)
+    except OSError:
+        host.close()
+        session.close()
+        return 2
+    if exporter is not None:
         log.info("metrics on http://%s:%d/metrics", *exporter.server_address[:2])
     info = engine.info
     log.info("serving %s on %s (%d UAVs, %d worlds, %s) as acs/%s run %s on %s",

@@ -61,7 +61,7 @@ import torch
 from acs_bridge.client import Client, GatewayTimeoutError, IncompatibleRunError
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame, weights_to_bytes
-from acs_bridge.metrics import Metrics, serve_metrics
+from acs_bridge.metrics import Metrics, start_exporter
 from acs_bridge.session import (
     RouterUnreachableError,
 )
@@ -419,14 +419,10 @@ def _run(args: argparse.Namespace, clients: list[Client], argv: list[str] | None
     except (CheckpointError, ValueError) as exc:
         print(f"acs-trainer: error: {exc}", file=sys.stderr)
         return 2
-    exporter = None
-    if args.metrics is not None:
-        try:
-            exporter = serve_metrics(trainer.metrics, args.metrics)
-        except OSError as exc:
-            print(f"acs-trainer: error: cannot serve metrics on {args.metrics}: {exc}",
-                  file=sys.stderr)
-            return 2
+    try:
+        exporter = start_exporter("acs-trainer", trainer.metrics, args.metrics)
+    except OSError:
+        return 2
     try:
         trainer.run(stop)
     except IncompatibleRunError as exc:
