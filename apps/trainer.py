@@ -61,7 +61,7 @@ import torch
 from acs_bridge.client import Client, GatewayTimeoutError, IncompatibleRunError
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.messages import Frame, weights_to_bytes
-from acs_bridge.metrics import Metrics, start_exporter
+from acs_bridge.metrics import start_exporter
 from acs_bridge.session import (
     RouterUnreachableError,
 )
@@ -81,6 +81,7 @@ from agents.learn.overrides import parse_sets, resolve
 from agents.learn.registry import DEFAULT_ALGO, learner_names, make_learner
 from agents.pilots.learned import weights_config
 from apps.sim_feeds import SimFeed, env_sets, make_feeds, open_clients, sim_ids
+from apps.trainer_metrics import TRAINER_SERIES, trainer_metrics
 from launch.cli import (
     DEFAULT_SIM,
     SIM_ENV,
@@ -319,29 +320,6 @@ class Trainer:
                 last_save = now
         self.save()
         self.progress("done")
-
-
-TRAINER_SERIES = (
-    ("acs_trainer_updates_total", "updates", "counter", "Learner updates."),
-    ("acs_trainer_updates_per_second", "updates_per_s", "gauge",
-     "Updates per second since the last progress line."),
-    ("acs_trainer_replay_size", "buffer", "gauge", "Transitions in the replay buffer."),
-    ("acs_trainer_transitions_total", "transitions", "counter", "Transitions stored."),
-    ("acs_trainer_episodes_total", "episodes", "counter", "Training episodes ended."),
-    ("acs_trainer_dropped_updates_total", "dropped_updates", "counter",
-     "Owed updates dropped because the learner fell behind."),
-    ("acs_trainer_weights_version", "weights_version", "gauge", "Actor weights published."),
-    ("acs_trainer_lost_frames_total", "lost_frames", "counter", "Frames never recovered."),
-)
-"""(metric, progress-line key, kind, help) of every trainer metric."""
-
-
-def trainer_metrics() -> Metrics:
-    """The trainer's metrics, declared (set from each progress line)."""
-    metrics = Metrics()
-    for name, _, kind, text in TRAINER_SERIES:
-        metrics.describe(name, kind, text)
-    return metrics
 
 
 def build_parser() -> argparse.ArgumentParser:

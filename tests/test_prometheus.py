@@ -97,8 +97,8 @@ def test_a_bad_or_busy_metrics_address_is_a_clear_error() -> None:
 def test_every_metric_is_in_the_deployment_doc() -> None:
     from pathlib import Path
 
-    from acs_bridge.host import server_metrics
-    from apps.trainer import TRAINER_SERIES
+    from acs_bridge.server_metrics import server_metrics
+    from apps.trainer_metrics import TRAINER_SERIES
 
     doc = (Path(__file__).parents[1] / "docs" / "deploy.md").read_text()
     names = [line.split()[2] for line in server_metrics(1, 3).exposition().splitlines()
