@@ -3,9 +3,11 @@ once, naming the id, and the server reports ``duplicate_agent`` while the first 
 
 from __future__ import annotations
 
+import threading
 import time
 
 import pytest
+import zenoh
 from support import DEADLINE_S, Proc
 
 from acs_bridge import keys
@@ -80,17 +82,17 @@ def test_claim_agent_refuses_an_id_held_by_another_session(start_server,
     with Client(sim=SIM, connect=endpoint, agent="a") as one, \
             Client(sim=SIM, connect=endpoint, agent="b") as two:
         held = claim_agent(one.session, SIM, "alpha")
+        gone = threading.Event()
+        watch = two.session.liveliness().declare_subscriber(
+            keys.agent_claims(SIM, "alpha"),
+            lambda s: gone.set() if s.kind == zenoh.SampleKind.DELETE and str(s.key_expr)
+            == keys.agent_claim(SIM, "alpha", held.session) else None)
         try:
             with pytest.raises(DuplicateAgentError, match="'alpha'"):
                 claim_agent(two.session, SIM, "alpha")
             claim_agent(two.session, SIM, "bravo").close()     # another id is free
         finally:
             held.close()
-        deadline = time.monotonic() + DEADLINE_S
-        while True:    # given back: the id is free again once the token's removal arrives
-            try:
-                claim_agent(two.session, SIM, "alpha").close()
-                break
-            except DuplicateAgentError:
-                assert time.monotonic() < deadline, "the id was never given back"
-                time.sleep(0.1)
+        assert gone.wait(DEADLINE_S), "the id was never given back"
+        watch.undeclare()
+        claim_agent(two.session, SIM, "alpha").close()         # given back: free again
