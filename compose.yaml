@@ -57,7 +57,7 @@ services:
     <<: *acs-service
     profiles: [main]
     command: ["acs-evaluator", "--sim", "demo", "--episodes", "20",
-              "--out", "runs/compose-eval.json"]
+              "--out", "runs/${ACS_RUN_NAME:-compose}-eval.json"]
     depends_on:
       server:
         condition: service_healthy
@@ -65,7 +65,7 @@ services:
   visualiser:
     <<: *acs-service
     profiles: [main]
-    command: ["acs-viz", "--sim", "demo", "--out", "runs/compose.rrd"]
+    command: ["acs-viz", "--sim", "demo", "--out", "runs/${ACS_RUN_NAME:-compose}.rrd"]
     depends_on:
       server:
         condition: service_healthy

@@ -31,6 +31,7 @@ from apps.flight_flags import add_flight_arguments, flight_argv
 from launch.atomic import write_json_atomic
 from launch.cli import add_out, command_parser, non_negative_int, positive_int
 from launch.output import say
+from launch.output_claim import OutputInUseError, claim_outputs
 from launch.stack import AGENT, EVALUATOR, VISUALISER, ServerSpec, Stack
 from launch.watch import failed_exits
 
@@ -125,9 +126,22 @@ def main(argv: list[str] | None = None) -> int:
     if policy[0] != "--policy":
         policy += flight_argv(args)
     out = args.out or (RUNS if choice.shipped else RUNS / f"demo-{choice.name}")
-    options = zenoh_options(args)
     out.mkdir(parents=True, exist_ok=True)
     report, recording = out / "demo-eval.json", out / "demo.rrd"
+    try:
+        claims = claim_outputs(report, recording if args.record else None)
+    except OutputInUseError as exc:
+        print(f"acs-demo: error: {exc}", file=sys.stderr)
+        return 2
+    with claims:
+        return fly(args, choice, policy, report, recording)
+
+
+def fly(args: argparse.Namespace, choice: Choice, policy: list[str], report: Path,
+        recording: Path) -> int:
+    """Start the stack, fly ``choice`` until the evaluator is done, report; the exit
+    status."""
+    options = zenoh_options(args)
     task = f"{Path(args.scenario).stem}, {args.agents} agents"
     say(describe(choice, task))
     stack = Stack(SIM, options.argv(), zenoh_options=options)
@@ -176,7 +190,7 @@ def conclude(failure: str | None, procs: dict[str, subprocess.Popen], report: Pa
 
 EXIT_CODES = {0: "every child ended well and the report is written",
               1: "a child failed; everything was stopped (the child is named)",
-              2: "bad flags or no such checkpoint",
+              2: "bad flags, no such checkpoint, or an output another live run writes",
               130: "interrupted (Ctrl-C)"}
 """What each exit status of ``acs-demo`` means."""
 

@@ -52,6 +52,7 @@ from launch.cli import (
     positive_int,
 )
 from launch.output import say
+from launch.output_claim import OutputInUseError, claim_outputs
 from launch.stack import AGENT, EVALUATOR, ServerSpec, Stack
 from launch.watch import ChildFailedError
 
@@ -153,6 +154,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     label = args.label or plan.name
     report = args.out or REPORTS / f"eval-{plan.name}.json"
+    try:
+        claims = claim_outputs(report)
+    except OutputInUseError as exc:
+        print(f"acs-eval: error: {exc}", file=sys.stderr)
+        return 2
+    with claims:
+        return evaluate(args, plan, label, report)
+
+
+def evaluate(args: argparse.Namespace, plan: Plan, label: str, report: Path) -> int:
+    """Fly ``plan`` under the evaluator and add the policy to its report; the exit status."""
     report.parent.mkdir(parents=True, exist_ok=True)
     report.unlink(missing_ok=True)   # a stale report must not pass for this one
     stack = Stack(SIM, zenoh_options(args).argv(), zenoh_options=zenoh_options(args))
@@ -197,7 +209,8 @@ def run(stack: Stack, spec: ServerSpec, evaluator_args: list[str], agent_args: l
 
 EXIT_CODES = {0: "a complete report was written",
               1: "a child failed or the evaluation was incomplete; no report left",
-              2: "bad flags or an unusable checkpoint",
+              2: "bad flags, an unusable checkpoint, or the report is written by another live "
+                 "run",
               130: "interrupted (Ctrl-C); the evaluator's partial report stays"}
 """What each exit status of ``acs-eval`` means."""
 

@@ -68,6 +68,7 @@ from launch.connect import connect
 from launch.heap import HeapRelease
 from launch.logs import setup_logging
 from launch.output import say
+from launch.output_claim import OutputInUseError, claim_outputs
 from launch.stack import EVALUATOR, READY_LINES
 
 log = logging.getLogger("acs.evaluator")
@@ -204,6 +205,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"acs-evaluator: error: {flag} {path}: {problem}", file=sys.stderr)
             return 2
     setup_logging(args)
+    try:
+        claims = claim_outputs(args.out, args.episodes_jsonl)
+    except OutputInUseError as exc:
+        print(f"acs-evaluator: error: {exc}", file=sys.stderr)
+        return 2
+    with claims:
+        return evaluate_and_report(args)
+
+
+def evaluate_and_report(args: argparse.Namespace) -> int:
+    """Connect, count the episodes, write the report; the exit status."""
     client = connect("acs-evaluator", sim=args.sim, connect=args.connect,
                      agent="evaluator", timeout_s=args.connect_timeout, commands=False,
                      observer=True, zenoh_options=zenoh_options(args))
@@ -249,7 +261,8 @@ def finish(report: dict, args: argparse.Namespace) -> int:
 
 EXIT_CODES = {0: "the episodes asked for were evaluated, or a signal stopped it after one",
               1: "no episode finished, or fewer than --episodes before the frames stopped",
-              2: "could not start: bad flags, an unwritable --out, no server",
+              2: "could not start: bad flags, an unwritable --out or one another live run writes, "
+                 "no server",
               130: "interrupted (Ctrl-C) while connecting"}
 """What each exit status of ``acs-evaluator`` means."""
 

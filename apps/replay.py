@@ -15,14 +15,17 @@ Rerun's analytics disabled unless ``--analytics``.
 
 ``--verify`` is ``rerun rrd verify`` on every part: every message decodes and loads, and
 the RRD footer is there and well formed (a file written with ``acs-viz --no-footer`` has
-none: ``rerun rrd verify --check-footers false FILE`` checks the rest). Its exit status is
-the ``rerun`` binary's: non-zero when a file is not a valid recording.
+none: ``rerun rrd verify --check-footers false FILE`` checks the rest). It exits non-zero
+when a file is not a valid recording: when the ``rerun`` binary does, and also when it logged
+an error but exited 0 (it does so for bytes after a complete recording, e.g. a second
+writer's, which it reports as "trailing bytes in rrd stream").
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -42,6 +45,8 @@ WEB_URL = "http://127.0.0.1:9090"
 """Where ``--web`` serves the web viewer (Rerun's default port)."""
 DISPLAY_VARIABLES = ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
 """Any of these set means a native window can open (on Linux)."""
+REPORTED_ERROR = re.compile(r"ERROR|^Error:|corrupt", re.MULTILINE)
+"""A line of ``rerun rrd verify``'s output that reports a problem, whatever its exit status."""
 
 
 def rerun_command(*args: str) -> list[str]:
@@ -79,6 +84,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def verify(parts: list[str]) -> int:
+    """``rerun rrd verify`` on ``parts``, its output passed on; 1 when it failed or logged an
+    error although it exited 0."""
+    done = subprocess.run(rerun_command("rrd", "verify", *parts), capture_output=True,
+                          text=True)
+    sys.stdout.write(done.stdout)
+    sys.stderr.write(done.stderr)
+    if done.returncode == 0 and REPORTED_ERROR.search(done.stdout + done.stderr):
+        print("acs-replay: error: rerun rrd verify logged an error (above) although it exited "
+              "0: the recording is not whole", file=sys.stderr)
+        return 1
+    return done.returncode
+
+
 def print_summaries(parts: list[Path]) -> int:
     """Print each part's summary; 1 (saying why) if one is not a recording."""
     for path in parts:
@@ -104,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.summary:
         return print_summaries([Path(p) for p in parts])
     if args.verify:
-        return subprocess.call(rerun_command("rrd", "verify", *parts))
+        return verify(parts)
     if args.web:
         print(f"acs-replay: serving the web viewer on {WEB_URL} (Ctrl-C stops it)", flush=True)
         return subprocess.call(viewer_command(parts, web=True))
@@ -118,8 +137,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 EXIT_CODES = {0: "the viewer closed, the summary was printed, or the file verified",
-              1: "--verify: a file is not a valid recording (rerun's status); --summary: a "
-                 "file is not a recording",
+              1: "--verify: a file is not a valid recording (rerun failed or logged an "
+                 "error); --summary: a file is not a recording",
               2: "bad flags, no such file, or no display for the viewer"}
 """What each exit status of ``acs-replay`` means."""
 

@@ -63,6 +63,7 @@ from launch.cli import (
     positive_int,
 )
 from launch.output import say
+from launch.output_claim import OutputInUseError, claim_outputs
 from launch.stack import AGENT, TRAINER, ServerSpec, Stack
 from launch.watch import ChildExit, first_exit
 
@@ -293,13 +294,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"acs-train: error: {exc}", file=sys.stderr)
         return 2
     out = args.out
+    try:
+        claims = claim_outputs(out)
+    except OutputInUseError as exc:
+        print(f"acs-train: error: {exc}", file=sys.stderr)
+        return 2
+    with claims:
+        return train(args, out, settings, sys.argv[1:] if argv is None else argv)
+
+
+def train(args: argparse.Namespace, out: Path, settings: RunSettings, raw: list[str]) -> int:
+    """Write the run folder's records (``raw``: the command line), then train (:func:`run`);
+    the exit status."""
     if args.bar is None:
         args.bar = sys.stderr.isatty()
     if (out / "policy.pt").exists() and args.resume is None:
         print(f"acs-train: {out} holds the checkpoint of an earlier run; this run replaces "
               "it (--out gives another folder, --resume continues it)", file=sys.stderr)
     out.mkdir(parents=True, exist_ok=True)
-    raw = sys.argv[1:] if argv is None else argv
     (out / "command.txt").write_text(shlex.join(["acs-train", *raw]) + "\n")
     (out / "hparams.json").write_text(json.dumps(settings.hparams.to_dict(), indent=2) + "\n")
     if settings.flight.to_dict():
@@ -311,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
 
 EXIT_CODES = {0: "trained; the checkpoint is in OUT",
               1: "a child failed, or no checkpoint was written (logs in OUT)",
-              2: "bad flags or settings"}
+              2: "bad flags or settings, or OUT is written by another live run"}
 """What each exit status of ``acs-train`` means."""
 
 

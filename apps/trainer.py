@@ -100,6 +100,7 @@ from launch.cli import (
 from launch.heap import HeapRelease
 from launch.logs import setup_logging
 from launch.output import say
+from launch.output_claim import OutputInUseError, claim_outputs
 from launch.stack import READY_LINES, TRAINER
 
 log = logging.getLogger("acs.trainer")
@@ -423,9 +424,11 @@ def main(argv: list[str] | None = None) -> int:
     stop = stop_on_signals()
     with contextlib.ExitStack() as stack:
         try:
+            stack.enter_context(claim_outputs(args.out))
             clients = open_clients(stack, sim_ids(args.sim), args.connect,
                                    zenoh_options(args), args.connect_timeout)
-        except (GatewayTimeoutError, RouterUnreachableError, ValueError) as exc:
+        except (GatewayTimeoutError, RouterUnreachableError, ValueError,
+                OutputInUseError) as exc:
             print(f"acs-trainer: error: {exc}", file=sys.stderr)
             return 2
         return _run(args, clients, argv, stop)
@@ -433,7 +436,8 @@ def main(argv: list[str] | None = None) -> int:
 
 EXIT_CODES = {0: "trained to its limit, a signal or an idle server; checkpoint written",
               1: "the server's run changed under it (checkpoint written)",
-              2: "could not start: bad flags or settings, no server, an unfit checkpoint"}
+              2: "could not start: bad flags or settings, no server, an unfit checkpoint, or "
+                 "--out written by another live run"}
 """What each exit status of ``acs-trainer`` means."""
 
 

@@ -72,6 +72,7 @@ from launch.cli import (
 )
 from launch.logs import setup_logging
 from launch.output import say
+from launch.output_claim import OutputInUseError, claim_outputs
 from launch.stack import READY_LINES, VISUALISER
 
 log = logging.getLogger("acs.viz")
@@ -281,12 +282,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.nice > 0:
         os.nice(args.nice)  # before any thread starts, so Zenoh's and Rerun's inherit it
     stop = stop_on_signals()
-    return run(args, stop)
+    try:
+        claims = claim_outputs(args.out)
+    except OutputInUseError as exc:
+        print(f"acs-viz: error: {exc}", file=sys.stderr)
+        return 2
+    with claims:
+        return run(args, stop)
 
 
 EXIT_CODES = {0: "recorded until --episodes, a signal or an idle server; the file is complete",
               1: "recording failed (the reason on stderr)",
-              2: "could not start: bad flags, no server, no such --world"}
+              2: "could not start: bad flags, no server, no such --world, or --out is "
+                 "written by another live run"}
 """What each exit status of ``acs-viz`` means."""
 
 

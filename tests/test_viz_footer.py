@@ -1,6 +1,6 @@
 """``acs-viz`` files end with an RRD footer that ``rerun rrd verify`` accepts unless
 ``--no-footer``; both kinds read back; ``acs-replay --verify`` fails on a file that is not a
-recording, and ``--summary`` says so without a traceback."""
+recording or is corrupt in any of six ways, and ``--summary`` says so without a traceback."""
 
 from __future__ import annotations
 
@@ -107,3 +107,28 @@ def test_the_viewer_listens_on_loopback_only() -> None:
         command = viewer_command(["a.rrd", "a.2.rrd"], web)
         assert command[command.index("--bind") + 1] == "127.0.0.1"
         assert command[-2:] == ["a.rrd", "a.2.rrd"] and ("--web-viewer" in command) == web
+
+
+def corruptions(data: bytes) -> dict[str, bytes]:
+    """What a crash, a disk or a second writer can do to a recording."""
+    n = len(data)
+    flipped = bytearray(data)
+    flipped[n // 2] ^= 0x55
+    return {"cut in half": data[: n // 2],
+            "a zeroed block": data[: n // 2] + bytes(1000) + data[n // 2 + 1000:],
+            "one flipped byte": bytes(flipped),
+            "its start written again in the middle": data[: n // 2] + data[: n // 3]
+            + data[n // 2:],
+            "another writer's tail after it": data + data[n // 2:],
+            "bytes inserted before the footer": data[: n - 100] + bytes(64) + data[n - 100:]}
+
+
+def test_replay_verify_fails_on_every_kind_of_corruption(tmp_path: Path) -> None:
+    data = record(tmp_path).read_bytes()
+    passed = []
+    for name, corrupt in corruptions(data).items():
+        bad = tmp_path / f"{name.replace(' ', '-')}.rrd"
+        bad.write_bytes(corrupt)
+        if replay_verify(bad) == 0:
+            passed.append(name)
+    assert not passed, f"acs-replay --verify passed recordings with {passed}"
