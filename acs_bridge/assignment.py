@@ -66,13 +66,31 @@ def not_assigned(assignment: Mapping[str, Sequence[str]], agent: str, uavs: Sequ
     return tuple(u for u in uavs if u in reserved and u not in mine)
 
 
+def commandable(assignment: Mapping[str, Sequence[str]], agent: str, uavs: Sequence[str]
+                ) -> tuple[str, ...]:
+    """The UAVs of ``uavs`` that ``agent`` may command: its own and the unreserved ones."""
+    return tuple(u for u in uavs if not not_assigned(assignment, agent, (u,)))
+
+
+def check_commands_some(assignment: Mapping[str, Sequence[str]], agent: str,
+                        uavs: Sequence[str]) -> tuple[str, ...]:
+    """The UAVs ``agent`` may command; ValueError, naming who holds them and how to fly as
+    one of them, when the assignment leaves it none."""
+    mine = commandable(assignment, agent, uavs)
+    if not mine:
+        holders = "; ".join(f"{a}: {', '.join(names)}" for a, names in assignment.items())
+        raise ValueError(f"agent {agent!r} may command no UAV: the server reserves every UAV "
+                         f"for other agents ({holders}); fly as one of them with --agent NAME")
+    return mine
+
+
 def own_columns(assignment: Mapping[str, Sequence[str]], agent: str, uavs: Sequence[str],
                 velocity: np.ndarray, direction: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
     """Of a command for every UAV (``uavs``, the engine's column order), the columns and ids
     of the UAVs ``agent`` may command: its own and the unreserved ones (all, if it has none
     reserved and nobody else has either)."""
-    free = tuple(u for u in uavs if not not_assigned(assignment, agent, (u,)))
+    free = commandable(assignment, agent, uavs)
     if len(free) == len(uavs):
         return velocity, direction, tuple(uavs)
     columns = [uavs.index(u) for u in free]

@@ -35,7 +35,8 @@ once, saying so, before it sends a command (:mod:`acs_bridge.agent_claim`). It e
 ticks, on SIGINT/SIGTERM, or when the server has been silent for ``--idle-timeout`` seconds.
 
 Exit status: 0 when it flew; 2 when it could not start (no server, an unusable checkpoint or
-policy, its ``--agent`` name taken); 1 when flying failed: ``--max-refusals`` commands in a
+policy, its ``--agent`` name taken, or a server that reserves every UAV for other agents,
+``acs-server --assign``); 1 when flying failed: ``--max-refusals`` commands in a
 row refused by the server (or every command refused), or the policy produced NaN or
 infinite actions (:mod:`apps.command_watch`), each with the reason on stderr.
 """
@@ -56,6 +57,7 @@ import numpy as np
 import torch
 
 from acs_bridge.agent_claim import DuplicateAgentError, claim_agent
+from acs_bridge.assignment import check_commands_some
 from acs_bridge.client import Client, GatewayError, IncompatibleRunError
 from acs_bridge.engine import EngineInfo
 from acs_bridge.events import EventKind
@@ -369,6 +371,11 @@ def main(argv: list[str] | None = None) -> int:
         claim = None
         try:
             claim = claim_agent(client.session, client.sim, client.agent)
+            mine = check_commands_some(client.info.assignment, client.agent,
+                                       client.info.engine.agents)
+            if len(mine) < len(client.info.engine.agents):
+                log.info("agent %r commands %s (the server reserves the others)",
+                         client.agent, list(mine))
             policy = make_policy(args, client, feed)
             limits = StopConditions(args.episodes, args.max_ticks,
                                     idle_limit(args.idle_timeout), args.max_refusals)
@@ -400,7 +407,8 @@ EXIT_CODES = {0: "flew until a limit, a signal or an idle server",
               1: "flying failed: --max-refusals commands in a row refused, or a NaN or "
                  "infinite action",
               2: "could not start: bad flags, no server, an unusable checkpoint or policy, "
-                 "or another process already flies as this --agent",
+                 "another process already flies as this --agent, or the server reserves every "
+                 "UAV for other agents",
               130: "interrupted (Ctrl-C) while connecting"}
 """What each exit status of ``acs-agent`` means."""
 

@@ -5,6 +5,7 @@
     acs-up -f compose.yaml -f secure/compose.secure.yaml      # the main job, secured
     acs-secure rotate secure        # new keys, certificates and passwords; same CA
     acs-secure rotate secure --new-ca
+    acs-secure rotate secure --retire bravo   # agent bravo's identity and UAVs removed
 
 ``init`` reads ``--compose`` (default ``compose.yaml``, if there is one) for the sims, agent
 ids and server host names to cover, adds those of ``--sim``, ``--agent`` and ``--host``, and
@@ -32,7 +33,7 @@ from launch.cli import command_parser
 from launch.compose import ComposeError
 from launch.secure import configs, pki
 from launch.secure.override import compose_facts, write_override
-from launch.secure.roles import Identity, access_control, identities
+from launch.secure.roles import Identity, access_control, agent_identity, identities
 
 MANIFEST = "deployment.json"
 """What ``init`` was asked for (re-read by ``rotate``)."""
@@ -100,8 +101,33 @@ def _issue(folder: Path, identity: Identity, ca: tuple[pki.PrivateKey, Any],
     return secrets.token_urlsafe(24)
 
 
+def check_manifest(manifest: dict[str, Any]) -> None:
+    """SecureError when the assignment reserves UAVs for an agent that has no identity."""
+    stray = sorted(set(manifest.get("assignment") or {}) - set(manifest["agents"]))
+    if stray:
+        raise SecureError(f"the assignment reserves UAVs for {', '.join(stray)}, which "
+                          f"{'is' if len(stray) == 1 else 'are'} not among the agents "
+                          f"{manifest['agents']}: retire an agent with 'acs-secure rotate DIR "
+                          "--retire ID' (identity and UAVs together), or remove it from "
+                          "\"assignment\" in deployment.json too")
+
+
+def retire(folder: Path, manifest: dict[str, Any], agents: list[str]) -> None:
+    """Remove ``agents`` from ``manifest`` (identity and assignment) and their folders."""
+    unknown = sorted(set(agents) - set(manifest["agents"]))
+    if unknown:
+        raise SecureError(f"--retire {', '.join(unknown)}: not an agent of this deployment "
+                          f"(its agents: {', '.join(manifest['agents'])})")
+    manifest["agents"] = [a for a in manifest["agents"] if a not in agents]
+    manifest["assignment"] = {a: u for a, u in (manifest.get("assignment") or {}).items()
+                              if a not in agents}
+    for agent in agents:
+        shutil.rmtree(folder / agent_identity(agent).name, ignore_errors=True)
+
+
 def build(folder: Path, manifest: dict[str, Any], reuse_ca: bool) -> list[Identity]:
     """Write every credential and config of ``manifest`` into ``folder``."""
+    check_manifest(manifest)
     ca = _ca(folder, max(manifest["days"], 3650), reuse_ca)
     members = identities(manifest["agents"])
     passwords = {m.name: _issue(folder, m, ca, manifest) for m in members}
@@ -145,6 +171,8 @@ def rotate(args: argparse.Namespace) -> list[Identity]:
         raise SecureError(f"{folder} holds no deployment ({exc}); run acs-secure init") from None
     if args.days is not None:
         manifest["days"] = args.days
+    if args.retire:
+        retire(folder, manifest, args.retire)
     return build(folder, manifest, reuse_ca=not args.new_ca)
 
 
@@ -175,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--new-ca", action="store_true", help="replace the CA as well")
     r.add_argument("--days", type=days, default=None,
                    help="validity of the new certificates")
+    r.add_argument("--retire", action="append", default=[], metavar="ID",
+                   help="remove agent ID: its identity, its folder and its reserved UAVs "
+                   "(repeatable); every other identity gets new credentials as usual")
     return p
 
 

@@ -1,12 +1,18 @@
-"""UAVs reserved for agents (``acs-server --assign``): parsing, checks, the columns sent."""
+"""UAVs reserved for agents (``acs-server --assign``): parsing, checks, the columns sent; an
+agent left no UAV says so and exits 2."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+from support import DEADLINE_S
 
 from acs_bridge.assignment import (
     check_assignment,
+    check_commands_some,
     merge_assignments,
     not_assigned,
     own_columns,
@@ -48,3 +54,22 @@ def test_a_client_sends_the_columns_of_its_uavs() -> None:
     assert v.tolist() == [[11.0, 12.0]] and d.tolist() == direction[:, 1:].tolist()
     v, _, uavs = own_columns({}, "b", UAVS, velocity, direction)
     assert uavs == UAVS and v is velocity
+
+
+def test_an_agent_left_no_uav_is_told_whose_they_are() -> None:
+    assignment = {"alpha": ("uav_0", "uav_1"), "bravo": ("uav_2",)}
+    assert check_commands_some(assignment, "alpha", UAVS) == ("uav_0", "uav_1")
+    assert check_commands_some({"alpha": ("uav_0",)}, "agent", UAVS) == ("uav_1", "uav_2")
+    with pytest.raises(ValueError, match="alpha: uav_0, uav_1; bravo: uav_2"):
+        check_commands_some(assignment, "agent", UAVS)
+
+
+def test_acs_agent_owning_nothing_exits_2_before_flying(endpoint: str, start_server) -> None:
+    start_server(endpoint, "--scenario", "wargame", "--agents", "3",
+                 "--assign", "alpha=uav_0,uav_1", "--assign", "bravo=uav_2", sim="owns")
+    done = subprocess.run([sys.executable, "-m", "apps.agent", "--sim", "owns", "--connect",
+                           endpoint, "--agent", "agent", "--max-ticks", "5"],
+                          capture_output=True, text=True, timeout=DEADLINE_S)
+    assert done.returncode == 2, done.stderr
+    assert "agent 'agent' may command no UAV" in done.stderr
+    assert "--agent NAME" in done.stderr and "Traceback" not in done.stderr

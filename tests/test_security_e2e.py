@@ -105,3 +105,20 @@ def test_the_secure_benchmark_measures_all_three_links(tmp_path: Path) -> None:
     doc = json.loads(out.read_text())
     assert set(doc["variants"]) == {"plain", "tls", "secured"}
     assert all(v["steps_per_s"] > 0 for v in doc["variants"].values())
+
+
+def test_the_secured_main_job_flies_the_agents_acs_secure_named(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    secured = _project(tmp_path / "named")
+    monkeypatch.chdir(secured)
+    assert cli.main(["init", "secure", "--agent", "alpha=uav_0,uav_1",
+                     "--agent", "bravo=uav_2"]) == 0
+    job = _acs_up(secured, "compose.yaml", "secure/compose.secure.yaml", "short.yaml")
+    output = job.communicate(timeout=JOB_TIMEOUT_S)[0]
+    assert job.returncode == 0, output[-4000:]
+    assert "--assign alpha=uav_0,uav_1 --assign bravo=uav_2" in output
+    for agent, uavs in (("alpha", "['uav_0', 'uav_1']"), ("bravo", "['uav_2']")):
+        assert f"agent {agent!r} commands {uavs}" in output, output[-4000:]
+    assert "not_assigned" not in output and "malformed" not in output
+    report = json.loads((secured / "runs" / "compose-eval.json").read_text())
+    assert report["episodes"] == EPISODES and report["complete"]

@@ -9,7 +9,12 @@ fill), so it follows whatever services that file has:
 - every other service: ``ACS_ZENOH_CONNECT`` becomes ``tls/`` and ``ZENOH_CONFIG`` names
   the config of its identity (``acs-agent --agent ID``: ``agent-ID``; ``acs-trainer``:
   ``trainer``; ``acs-evaluator``, ``acs-viz``: ``observer``);
-- each service mounts, read only, only the folders of the identities it uses.
+- each service mounts, read only, only the folders of the identities it uses;
+- with an assignment (``acs-secure init --agent alpha=uav_0,uav_1 --agent bravo=uav_2``), every
+  agent service whose ``--agent`` the assignment does not name flies the assigned agents
+  instead: the service itself as the first (``--agent alpha``), a copy of it named
+  ``SERVICE-ID`` for each other one (``agent-bravo``), so that every reserved UAV has its
+  agent and no agent is left owning nothing.
 
 Used as ``docker compose -f compose.yaml -f DIR/compose.secure.yaml up`` (or ``acs-up`` with
 the same ``-f`` flags).
@@ -17,6 +22,7 @@ the same ``-f`` flags).
 
 from __future__ import annotations
 
+import copy
 import re
 from pathlib import Path
 from typing import Any
@@ -48,6 +54,17 @@ def flag_value(command: list[str], flag: str) -> str | None:
         if str(arg).startswith(flag + "="):
             return str(arg).split("=", 1)[1]
     return None
+
+
+def with_flag(command: list[str], flag: str, value: str) -> list[str]:
+    """``command`` with ``flag``'s value set to ``value`` (replaced, or appended)."""
+    out = [str(c) for c in command]
+    for i, arg in enumerate(out):
+        if arg == flag and i + 1 < len(out):
+            return [*out[:i + 1], value, *out[i + 2:]]
+        if arg.startswith(flag + "="):
+            return [*out[:i], f"{flag}={value}", *out[i + 1:]]
+    return [*out, flag, value]
 
 
 def service_identity(command: list[str]) -> str | None:
@@ -106,11 +123,15 @@ def _server(service: dict[str, Any], mounts: Mounts,
     return out
 
 
-def _client(service: dict[str, Any], identity: str, mounts: Mounts) -> dict[str, Any]:
+def _environment(service: dict[str, Any]) -> dict[str, Any]:
     environment = service.get("environment") or {}
     if isinstance(environment, list):
         environment = dict(str(item).split("=", 1) for item in environment)
-    connect = environment.get("ACS_ZENOH_CONNECT")
+    return dict(environment)
+
+
+def _client(service: dict[str, Any], identity: str, mounts: Mounts) -> dict[str, Any]:
+    connect = _environment(service).get("ACS_ZENOH_CONNECT")
     env = {"ZENOH_CONFIG": mounts.config(identity)}
     if connect:
         env["ACS_ZENOH_CONNECT"] = tls(str(connect))
@@ -118,19 +139,44 @@ def _client(service: dict[str, Any], identity: str, mounts: Mounts) -> dict[str,
             "volumes": [*service.get("volumes", []), mounts.volume(identity)]}
 
 
+def _named_agents(name: str, service: dict[str, Any], mounts: Mounts,
+                  agents: list[str]) -> dict[str, dict[str, Any]]:
+    """An agent service flying ``agents`` instead of its own id: itself as the first (its
+    command replaced), and a whole copy of it per other agent, named ``NAME-ID``."""
+    out = {}
+    for i, agent in enumerate(agents):
+        command = with_flag(service["command"], "--agent", agent)
+        secured = _client(service, f"agent-{agent}", mounts)
+        if i == 0:
+            out[name] = {"command": command, **secured}
+            continue
+        whole = copy.deepcopy(service)
+        whole.pop("container_name", None)
+        whole.update(command=command, volumes=secured["volumes"],
+                     environment={**_environment(service), **secured["environment"]})
+        out[f"{name}-{agent}"] = whole
+    return out
+
+
 def compose_override(compose: Path, folder: Path,
                      assignment: dict[str, list[str]] | None = None) -> dict[str, Any]:
     """The override document securing every service of ``compose`` with ``folder``'s files;
     servers reserve UAVs for agents as ``assignment`` says (agent -> UAV ids)."""
     mounts = Mounts(folder)
-    services = {}
+    named = list(assignment or {})
+    services: dict[str, dict[str, Any]] = {}
     for name, service in read_services(compose).items():
         command = service.get("command")
         identity = service_identity(command) if isinstance(command, list) and command else None
         if identity is None:
             continue
-        services[name] = (_server(service, mounts, assignment or {}) if identity == "server"
-                          else _client(service, identity, mounts))
+        if identity == "server":
+            services[name] = _server(service, mounts, assignment or {})
+        elif identity.startswith("agent-") and named and \
+                identity.removeprefix("agent-") not in named:
+            services.update(_named_agents(name, service, mounts, named))
+        else:
+            services[name] = _client(service, identity, mounts)
     return {"services": services}
 
 
