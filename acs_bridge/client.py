@@ -144,6 +144,7 @@ class Client:
                                      self.rejected, self.timeout_s))
         self._check = FrameChecker(self.sim, self.rejected, lambda: self._runs.info)
         self.latest: Frame | None = None
+        self._history_sn = 0
         self._filler = (GapFiller(self.run, self._fetch_history, from_start=join == "start")
                         if self.observer else None)
         self._feed: Feed = (FrameFeed(inbox, self._check, self._latest_once)
@@ -226,7 +227,13 @@ class Client:
     def _fetch_history(self, start: int, stop: int | None) -> Refill | None:
         """The history ``start``..``stop`` of the current run (None: no answer for it)."""
         return fetch_history(self.session, self.sim, self.run, start, stop, self.rejected,
-                             self._check.read)
+                             self._check.read, self._history_source)
+
+    def _history_source(self) -> zenoh.SourceInfo:
+        """Who asks the history: this client's frame subscriber (the server keeps one budget
+        per asking session, :mod:`acs_bridge.history_service`)."""
+        self._history_sn += 1
+        return zenoh.SourceInfo(self._subscribers[0].id, self._history_sn)
 
     def _latest_once(self) -> Frame | None:
         """The server's latest frame from one ``latest`` query (None: no answer)."""

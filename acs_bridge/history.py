@@ -11,9 +11,10 @@ where to ask again. docs/protocol.md, section 8.1.
 
 from __future__ import annotations
 
+import threading
 from collections import deque
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from acs_bridge.schema import ProtocolError, decode, encode, field, short_repr
 
@@ -23,6 +24,12 @@ DEFAULT_BYTES = 64 * 2**20
 """Bytes of frames a server keeps by default (``acs-server --history-mb``)."""
 DEFAULT_REPLY_BYTES = 4 * 2**20
 """Bytes of frames one history reply holds at most (it always holds at least one frame)."""
+DEFAULT_CLIENT_BYTES_PER_S = 16 * 2**20
+"""History bytes one client is sent a second at most (``acs-server --history-client-mb-s``)."""
+DEFAULT_TOTAL_BYTES_PER_S = 32 * 2**20
+"""History bytes all clients together are sent a second at most (``--history-total-mb-s``)."""
+DEFAULT_CLIENT_QUERIES = 4
+"""History queries of one client that may wait for their answer; more are refused ``busy``."""
 
 
 @dataclass(frozen=True)
@@ -35,35 +42,65 @@ class HistoryConfig:
     """Most bytes of frames kept."""
     reply_bytes: int = DEFAULT_REPLY_BYTES
     """Most bytes of frames in one reply."""
+    client_bytes_per_s: int = DEFAULT_CLIENT_BYTES_PER_S
+    """Most bytes of replies one client is sent a second (:mod:`acs_bridge.history_service`)."""
+    total_bytes_per_s: int = DEFAULT_TOTAL_BYTES_PER_S
+    """Most bytes of replies all clients together are sent a second."""
+    client_queries: int = DEFAULT_CLIENT_QUERIES
+    """Most queries of one client waiting for their answer."""
 
     def __post_init__(self) -> None:
         if self.frames < 0 or self.bytes < 0 or self.reply_bytes < 1:
             raise ValueError("history frames and bytes must be >= 0, reply_bytes >= 1")
+        if self.client_bytes_per_s < 1 or self.total_bytes_per_s < 1 or self.client_queries < 1:
+            raise ValueError("history budgets (bytes a second, waiting queries) must be >= 1")
 
     def to_message(self) -> dict[str, int]:
         """The ``history`` map of ``info``."""
         return asdict(self)
 
 
+class Window(NamedTuple):
+    """What one history reply carries: the frames, where to ask next, and what is held."""
+
+    frames: list[bytes]
+    """Frame payloads, oldest first."""
+    next: int | None
+    """The ``seq`` to ask next when the reply was cut, else None."""
+    first: int | None
+    """Oldest ``seq`` held when the window was taken."""
+    last: int | None
+    """Newest ``seq`` held when the window was taken."""
+
+
 class HistoryRing:
-    """The newest published frames, by ``seq``, within a frame and a byte budget."""
+    """The newest published frames, by ``seq``, within a frame and a byte budget; the
+    stepping loop adds while another thread reads windows (a lock guards both)."""
 
     def __init__(self, config: HistoryConfig) -> None:
         self.config = config
         self._frames: deque[tuple[int, bytes]] = deque()
         self._bytes = 0
+        self._lock = threading.Lock()
 
     def add(self, seq: int, payload: bytes) -> None:
         """Keep frame ``seq`` (its wire bytes); forget the oldest beyond the budget."""
         cfg = self.config
-        if cfg.frames == 0 or len(payload) > cfg.bytes:
-            self._frames.clear()
-            self._bytes = 0
-            return
-        self._frames.append((seq, payload))
-        self._bytes += len(payload)
-        while len(self._frames) > cfg.frames or self._bytes > cfg.bytes:
-            self._bytes -= len(self._frames.popleft()[1])
+        with self._lock:
+            if cfg.frames == 0 or len(payload) > cfg.bytes:
+                self._frames.clear()
+                self._bytes = 0
+                return
+            self._frames.append((seq, payload))
+            self._bytes += len(payload)
+            while len(self._frames) > cfg.frames or self._bytes > cfg.bytes:
+                self._bytes -= len(self._frames.popleft()[1])
+
+    def window(self, start: int | None, stop: int | None) -> Window:
+        """:meth:`select` and the held bounds, taken together (the frames are shared, not
+        copied: encoding them happens outside the lock)."""
+        with self._lock:
+            return Window(*self._select(start, stop), self.first, self.last)
 
     @property
     def first(self) -> int | None:
@@ -81,6 +118,10 @@ class HistoryRing:
     def select(self, start: int | None, stop: int | None) -> tuple[list[bytes], int | None]:
         """Frames with ``start <= seq <= stop`` (None: from the oldest, to the newest), at
         most ``reply_bytes`` of them (at least one); and the ``seq`` to ask next, or None."""
+        with self._lock:
+            return self._select(start, stop)
+
+    def _select(self, start: int | None, stop: int | None) -> tuple[list[bytes], int | None]:
         if not self._frames:
             return [], None
         first = self._frames[0][0]
@@ -115,11 +156,12 @@ def parse_range(parameters: Any) -> tuple[int | None, int | None]:
     return bounds[0], bounds[1]
 
 
-def history_message(sim: str, run: str, ring: HistoryRing, frames: list[bytes],
-                    next_seq: int | None) -> bytes:
-    """Encode a ``history`` reply: ``frames`` (wire bytes, oldest first) of run ``run``."""
-    return encode("history", {"sim": sim, "run": run, "first": ring.first, "last": ring.last,
-                              "next": next_seq, "frames": frames})
+def history_message(sim: str, run: str, window: Window) -> bytes:
+    """Encode a ``history`` reply: the frames of ``window`` (wire bytes, oldest first) of run
+    ``run``."""
+    return encode("history", {"sim": sim, "run": run, "first": window.first,
+                              "last": window.last, "next": window.next,
+                              "frames": window.frames})
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ from acs_bridge.assignment import check_assignment, not_assigned
 from acs_bridge.engine import Engine
 from acs_bridge.events import EventKind
 from acs_bridge.history import HistoryConfig, HistoryRing, history_message, parse_range
+from acs_bridge.history_service import HistoryService
 from acs_bridge.idle import IdleWatch
 from acs_bridge.limits import limits_for
 from acs_bridge.messages import (
@@ -130,6 +131,10 @@ class Host:
         self.stepper = Stepper(engine, config.sim, self.run)
         self.limits = limits_for(engine.info)
         self.history = HistoryRing(config.history)
+        self.history_service = HistoryService(
+            self._answer_history, self._refuse_history, config.history.client_bytes_per_s,
+            config.history.total_bytes_per_s, config.history.client_queries)
+        """Answers ``history`` queries on a thread of its own, within budgets."""
         self.owners = OwnerBook(config.lease_s, config.shared_control)
         self.assignment = check_assignment(config.assignment, engine.info.agents)
         self.rejections = Rejections(log, "message from a client")
@@ -158,7 +163,7 @@ class Host:
             session.declare_queryable(keys.info(sim), lambda q: put(("info", q))),
             session.declare_queryable(keys.reset(sim), lambda q: put(("reset", q))),
             session.declare_queryable(keys.latest(sim), lambda q: put(("latest", q))),
-            session.declare_queryable(keys.history(sim), lambda q: put(("history", q))),
+            session.declare_queryable(keys.history(sim), self.history_service.submit),
             session.declare_subscriber(keys.all_commands(sim), self._on_command_sample),
             session.liveliness().declare_subscriber(
                 keys.agent_claims(sim), self._on_claim_sample, history=True),
@@ -272,25 +277,34 @@ class Host:
                 query.reply(keys.info(self.config.sim), self._info)
             elif kind == "latest":
                 query.reply(keys.latest(self.config.sim), self._latest_bytes)
-            elif kind == "history":
-                self._on_history(query)
             else:
                 self._on_reset(query)
         finally:
             query.drop()
 
-    def _on_history(self, query: zenoh.Query) -> None:
-        """Answer a history query: the held frames in ``from``..``to`` (section 8.1)."""
+    def _answer_history(self, query: zenoh.Query) -> int:
+        """Answer a history query with the held frames in ``from``..``to`` (section 8.1), on
+        the history service's thread; the bytes sent."""
         sim = self.config.sim
         try:
             start, stop = parse_range(query.parameters)
         except ProtocolError as exc:
-            query.reply_err(error_message(sim, exc.code, exc.reason, None, None))
-            return
-        frames, next_seq = self.history.select(start, stop)
+            reply = error_message(sim, exc.code, exc.reason, None, None)
+            query.reply_err(reply)
+            return len(reply)
+        reply = history_message(sim, self.run, self.history.window(start, stop))
         self.metrics.add("acs_server_history_queries_total")
-        query.reply(keys.history(sim), history_message(sim, self.run, self.history, frames,
-                                                       next_seq))
+        self.metrics.add("acs_server_history_bytes_total", len(reply))
+        query.reply(keys.history(sim), reply)
+        return len(reply)
+
+    def _refuse_history(self, query: zenoh.Query, reason: str) -> None:
+        """Refuse a history query over its client's budget: a ``busy`` reply-error."""
+        try:
+            self.metrics.add("acs_server_history_refused_total")
+            query.reply_err(error_message(self.config.sim, "busy", reason, None, None))
+        finally:
+            query.drop()
 
     def _on_command_sample(self, sample: zenoh.Sample) -> None:
         """Zenoh callback: queue a command's key and bytes (only the size of one over the
@@ -411,5 +425,6 @@ class Host:
             self._token.undeclare()
         for entity in (*self._declared, self._frames, self._monitor, self._errors):
             entity.undeclare()
+        self.history_service.close()
         self.engine.close()
 

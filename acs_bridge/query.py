@@ -31,18 +31,19 @@ in time: a server got it, so it is not junk, and a state-changing query is not r
 
 
 def ask_once(session: zenoh.Session, selector: str, parse: Callable[[bytes], T],
-             rejections: Rejections, timeout_s: float, payload: bytes | None = None
-             ) -> T | None:
-    """The first reply to one query that ``parse`` accepts, or None if none came."""
-    return _try(session, selector, parse, rejections, timeout_s, payload)[0]
+             rejections: Rejections, timeout_s: float, payload: bytes | None = None,
+             source: zenoh.SourceInfo | None = None) -> T | None:
+    """The first reply to one query that ``parse`` accepts, or None if none came;
+    ``source`` says which entity asks (the server budgets history queries by it)."""
+    return _try(session, selector, parse, rejections, timeout_s, payload, source)[0]
 
 
 def _try(session: zenoh.Session, selector: str, parse: Callable[[bytes], T],
-         rejections: Rejections, timeout_s: float, payload: bytes | None
-         ) -> tuple[T | None, bool]:
+         rejections: Rejections, timeout_s: float, payload: bytes | None,
+         source: zenoh.SourceInfo | None = None) -> tuple[T | None, bool]:
     """:func:`ask_once`'s answer, and whether a server received the query unanswered."""
     replies = session.get(selector, payload=payload, timeout=max(0.05, timeout_s),
-                          consolidation=zenoh.ConsolidationMode.NONE)
+                          consolidation=zenoh.ConsolidationMode.NONE, source_info=source)
     refusal: GatewayError | None = None
     received = False
     for reply in replies:

@@ -17,7 +17,14 @@ import os
 import sys
 
 from acs_bridge.assignment import check_assignment, merge_assignments, parse_assignment
-from acs_bridge.history import DEFAULT_BYTES, DEFAULT_FRAMES, HistoryConfig
+from acs_bridge.history import (
+    DEFAULT_BYTES,
+    DEFAULT_CLIENT_BYTES_PER_S,
+    DEFAULT_CLIENT_QUERIES,
+    DEFAULT_FRAMES,
+    DEFAULT_TOTAL_BYTES_PER_S,
+    HistoryConfig,
+)
 from acs_bridge.host import Host, HostConfig
 from acs_bridge.lifecycle import stop_on_signals
 from acs_bridge.metrics import start_exporter
@@ -119,6 +126,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="recent frames kept for observers to refill gaps (acs/<sim>/history)")
     p.add_argument("--history-mb", type=positive_float, default=DEFAULT_BYTES / 2**20,
                    help="megabytes of recent frames kept at most")
+    p.add_argument("--history-client-mb-s", type=positive_float,
+                   default=DEFAULT_CLIENT_BYTES_PER_S / 2**20,
+                   help="megabytes of history replies one client is sent a second at most "
+                   "(answered off the stepping loop, clients in turn)")
+    p.add_argument("--history-total-mb-s", type=positive_float,
+                   default=DEFAULT_TOTAL_BYTES_PER_S / 2**20,
+                   help="megabytes of history replies all clients together are sent a second "
+                   "at most")
+    p.add_argument("--history-client-queries", type=positive_int,
+                   default=DEFAULT_CLIENT_QUERIES,
+                   help="history queries of one client that may wait; more are refused busy")
     add_metrics(p, "tick count and step time, frames, refusals by code, owners")
     add_log_level(p)
     return p
@@ -135,8 +153,11 @@ def main(argv: list[str] | None = None) -> int:
         config = HostConfig(sim=args.sim, mode=args.mode, command_timeout_s=args.command_timeout,
                             rate_hz=args.rate, stale_ticks=args.stale_ticks, seed=args.seed,
                             max_ticks=args.max_ticks, idle_exit_s=idle_limit(args.idle_timeout),
-                            history=HistoryConfig(args.history_frames,
-                                                  int(args.history_mb * 2**20)),
+                            history=HistoryConfig(
+                                args.history_frames, int(args.history_mb * 2**20),
+                                client_bytes_per_s=int(args.history_client_mb_s * 2**20),
+                                total_bytes_per_s=int(args.history_total_mb_s * 2**20),
+                                client_queries=args.history_client_queries),
                             lease_s=args.lease, shared_control=args.shared_control,
                             assignment=merge_assignments(args.assign),
                             shm=shm_enabled_for(zenoh_options(args)))

@@ -103,6 +103,6 @@ def test_every_metric_is_in_the_deployment_doc() -> None:
     doc = (Path(__file__).parents[1] / "docs" / "deploy.md").read_text()
     names = [line.split()[2] for line in server_metrics(1, 3).exposition().splitlines()
              if line.startswith("# TYPE")] + [name for name, *_ in TRAINER_SERIES]
-    assert len(names) == 12 + 8
+    assert len(names) == 14 + 8
     for name in names:
         assert f"`{name}`" in doc, name
