@@ -4,10 +4,11 @@ The rooms, innermost first: ``acs_bridge`` (the contract) imports nothing of our
 (child processes, atomic files, the shared command-line flags) only ``acs_bridge``;
 ``sim_server`` (the engine) and ``agents`` (learning, acting, measuring at run time) never
 each other; ``bench`` (benchmark scripts) and ``study`` (the research: reproduction,
-ablations, results page) sit above those and never import each other or ``apps``; ``apps``
-(every command) may import anything. Besides imports, no module outside ``bench`` and
-``apps.bench`` starts a bench script as a child process (``python -m bench.X``), since such a
-call is an import the rules above could not see.
+ablations, results page) sit above those and never import each other or ``apps``
+(``study.doc_client``, the client written from docs/protocol.md alone, imports nothing of
+ours); ``apps`` (every command) may import anything. Besides imports, no module outside
+``bench`` and ``apps.bench`` starts a bench script as a child process (``python -m
+bench.X``), since such a call is an import the rules above could not see.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ FORBIDDEN = {
     "agents.viz": ("agents.learn", "agents.pilots"),
     "bench": ("study", "apps"),
     "study": ("bench", "apps"),
+    "study.doc_client": PACKAGES,
 }
 """Package -> packages its modules must not import (the most specific package's rule and every
 enclosing package's rule apply)."""

@@ -1,15 +1,14 @@
 """A "foreign client" written from docs/protocol.md alone, against a real server process.
 
 The client part uses only ``zenoh``, ``msgpack`` and ``numpy`` (no ``acs_bridge``, no
-``sim_server``): if this test passes, the document is enough to write a client. Section
+``sim_server``; its encoding and geodesy helpers are :mod:`study.doc_client`, which imports
+nothing else either): if this test passes, the document is enough to write a client. Section
 numbers in the comments refer to docs/protocol.md. Every wait is a queue read with a
 deadline.
 """
 
 from __future__ import annotations
 
-import json
-import math
 import queue
 import time
 from collections.abc import Callable
@@ -20,95 +19,28 @@ import numpy as np
 import pytest
 import zenoh
 
+from study import doc_client
+from study.doc_client import VERSION, WIRE_DTYPES, pack, unpack
+
 SIM = "doc"
 AGENT = "doc_agent"
 K = 2  # worlds
 N = 3  # UAVs
 WAIT_S = 20.0
 
-# -- section 3: the encoding ----------------------------------------------------------------
-
-WIRE_DTYPES = {"float32": "<f4", "float64": "<f8", "int32": "<i4", "int64": "<i8",
-               "uint8": "|u1", "bool": "|b1"}
-
-
-def blob(array: np.ndarray, dtype: str) -> dict[str, Any]:
-    """A typed array: little-endian, C order, exactly dtype/shape/data (section 3.2)."""
-    data = np.ascontiguousarray(array, dtype=WIRE_DTYPES[dtype])
-    return {"dtype": dtype, "shape": list(data.shape), "data": data.tobytes()}
-
-
-def from_blob(obj: dict[str, Any]) -> Any:
-    """Msgpack object hook: every map with exactly dtype/shape/data is an array."""
-    if set(obj) != {"dtype", "shape", "data"}:
-        return obj
-    dtype = np.dtype(WIRE_DTYPES[obj["dtype"]])
-    assert len(obj["data"]) == math.prod(obj["shape"]) * dtype.itemsize  # byte-length rule
-    return np.frombuffer(obj["data"], dtype=dtype).reshape(obj["shape"])
-
-
-def pack(message: dict[str, Any]) -> bytes:
-    return msgpack.packb(message, use_bin_type=True)
-
-
-VERSION = 2
-
-
-def unpack(payload: bytes, kind: str) -> dict[str, Any]:
-    message = msgpack.unpackb(payload, raw=False, object_hook=from_blob)
-    assert message["protocol"] == VERSION
-    assert message["kind"] == kind, message
-    return message
+# -- sections 1, 3 and 5: the document's client (zenoh, msgpack, numpy only) -------------
 
 
 def command(tick: int, velocity: np.ndarray, direction: np.ndarray,
             uavs: list[str]) -> bytes:
-    """A command message (section 4.4)."""
-    return pack({"protocol": VERSION, "kind": "command", "sim": SIM, "agent": AGENT, "tick": tick,
-                 "uavs": uavs, "velocity": blob(velocity, "float32"),
-                 "direction": blob(direction, "float32")})
-
-
-# -- section 5: geodesy -----------------------------------------------------------------------
-
-A_WGS84 = 6378137.0
-F_WGS84 = 1 / 298.257223563
-E2 = F_WGS84 * (2 - F_WGS84)
-
-
-def lla_to_ecef(lla: np.ndarray) -> np.ndarray:
-    lat, lon, h = np.radians(lla[..., 0]), np.radians(lla[..., 1]), lla[..., 2]
-    n = A_WGS84 / np.sqrt(1 - E2 * np.sin(lat) ** 2)
-    return np.stack([(n + h) * np.cos(lat) * np.cos(lon), (n + h) * np.cos(lat) * np.sin(lon),
-                     (n * (1 - E2) + h) * np.sin(lat)], axis=-1)
-
-
-def enu_rotation(lat_deg: float, lon_deg: float) -> np.ndarray:
-    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
-    return np.array([
-        [-math.sin(lon), -math.sin(lat) * math.cos(lon), math.cos(lat) * math.cos(lon)],
-        [math.cos(lon), -math.sin(lat) * math.sin(lon), math.cos(lat) * math.sin(lon)],
-        [0.0, math.cos(lat), math.sin(lat)]])
-
-
-# -- section 1: transport ---------------------------------------------------------------------
-
-def client_config(endpoint: str) -> zenoh.Config:
-    config = zenoh.Config()
-    config.insert_json5("mode", json.dumps("client"))
-    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    config.insert_json5("scouting/multicast/enabled", "false")
-    return config
+    """A command message of this test's agent (section 4.4)."""
+    return doc_client.command(SIM, AGENT, tick, uavs, velocity, direction)
 
 
 def query(session: zenoh.Session, key: str, payload: bytes | None = None) -> tuple[bool, bytes]:
     """One query; returns (ok, payload) of its single reply."""
-    replies = list(session.get(key, payload=payload, timeout=WAIT_S))
-    assert len(replies) == 1, f"{key}: {len(replies)} replies"
-    reply = replies[0]
-    if reply.ok is not None:
-        return True, reply.ok.payload.to_bytes()
-    return False, reply.err.payload.to_bytes()
+    ok, reply, _ = doc_client.query(session, key, payload, WAIT_S)
+    return ok, reply
 
 
 def take(q: queue.Queue, kind: str, accept: Callable[[dict], bool],
@@ -159,14 +91,12 @@ def check_frame_layout(frame: dict[str, Any], info: dict[str, Any]) -> None:
 
 
 def check_geodesy(frame: dict[str, Any], info: dict[str, Any]) -> None:
-    origin = info["origin"]
-    ecef0 = lla_to_ecef(np.array([origin["lat"], origin["lon"], origin["alt"]]))
-    rot = enu_rotation(origin["lat"], origin["lon"])
     for entity in ("uav", "radar", "target"):
         state = frame[entity]
-        np.testing.assert_allclose(ecef0 + state["enu"] @ rot.T, state["ecef"], rtol=0,
+        np.testing.assert_allclose(doc_client.enu_to_ecef(info["origin"], state["enu"]),
+                                   state["ecef"], rtol=0, atol=1e-3)
+        np.testing.assert_allclose(doc_client.lla_to_ecef(state["lla"]), state["ecef"], rtol=0,
                                    atol=1e-3)
-        np.testing.assert_allclose(lla_to_ecef(state["lla"]), state["ecef"], rtol=0, atol=1e-3)
     altitude = info["details"]["flight_altitude_m"]
     assert np.all(frame["uav"]["enu"][..., 2] == altitude)
     assert np.all(frame["radar"]["enu"][..., 2] == 0)
@@ -201,7 +131,7 @@ def test_foreign_client_follows_the_protocol_document(endpoint, start_server):
     errors: queue.Queue[bytes] = queue.Queue()
     alive: queue.Queue[tuple[str, str]] = queue.Queue()
     raw: dict[int, bytes] = {}
-    with zenoh.open(client_config(endpoint)) as session:
+    with zenoh.open(doc_client.client_config(endpoint)) as session:
         # Section 10 step 1: declare before asking, callbacks only queue bytes.
         session.declare_subscriber(f"acs/{SIM}/frame", lambda s: frames.put(s.payload.to_bytes()))
         session.declare_subscriber(f"acs/{SIM}/error", lambda s: errors.put(s.payload.to_bytes()))
