@@ -143,17 +143,18 @@ class Session:
             raise CaptureError(f"{key}: refused: {doc_client.decode(reply)}")
         return reply, reply_key
 
-    def put(self, payload: bytes, reply: str) -> bytes:
-        """Publish on the command key; the next message on queue ``reply``."""
+    def put(self, payload: bytes, replies: queue.Queue[bytes]) -> bytes:
+        """Publish on the command key; the next message on ``replies``."""
         self.publisher.put(payload)
-        return take(getattr(self, reply), reply)
+        return take(replies, "the reply")
 
     def quiet(self) -> None:
         """Raise if a frame or an error came that the narration has no place for."""
-        for name in ("frames", "errors"):
-            if not getattr(self, name).empty():
-                raise CaptureError(f"an unexpected message on {name}: "
-                                   f"{str(doc_client.decode(getattr(self, name).get()))[:300]}")
+        for name, inbox in (("frame", self.frames), ("error", self.errors)):
+            if not inbox.empty():
+                raise CaptureError(
+                    f"an unexpected message on {name} (on a loaded machine a command can miss "
+                    f"its timeout: run again): {str(doc_client.decode(inbox.get()))[:300]}")
 
 
 def _bytes(sample: zenoh.Sample) -> bytes:
@@ -168,9 +169,10 @@ def take(q: queue.Queue, what: str) -> Any:
         raise CaptureError(f"nothing on {what} within {WAIT_S:g}s") from None
 
 
-def steady_command(tick: int, uavs: list[str], worlds: int = 1) -> bytes:
-    """The example's command: every UAV named at :data:`SPEED` toward :data:`DIRECTION`."""
-    shape = (worlds, len(uavs))
+def steady_command(tick: int, uavs: list[str]) -> bytes:
+    """The example's command (one world): every UAV named at :data:`SPEED` toward
+    :data:`DIRECTION`."""
+    shape = (1, len(uavs))
     return doc_client.command(SIM, AGENT, tick, uavs, np.full(shape, SPEED),
                               np.broadcast_to(np.array(DIRECTION), (*shape, 3)))
 
@@ -183,20 +185,22 @@ def reset_request() -> bytes:
 def _example(session: Session) -> dict[str, Any]:
     """Steps 1 to 9 of the section (everything but the engine events and the timeout)."""
     alive = take(session.alive, "the liveliness subscriber")
+    if not alive.startswith(f"{zenoh.SampleKind.PUT} "):
+        raise CaptureError(f"the first liveliness sample is not a PUT: {alive}")
     info, info_key = session.ask("info")
     uavs = doc_client.unpack(info, "info")["agents"]
     frame0, reset_key = session.ask("reset", reset_request())
     if take(session.frames, "frame") != frame0:
         raise CaptureError("the reset reply and the published frame 0 differ")
     frames, commands = [frame0], [steady_command(tick, uavs) for tick in range(4)]
-    frames += [session.put(commands[tick], "frames") for tick in range(3)]
+    frames += [session.put(commands[tick], session.frames) for tick in range(3)]
     version1 = pack({"protocol": 1, "kind": "command", "sim": SIM, "agent": AGENT, "tick": 3})
-    version_error = session.put(version1, "errors")
-    malformed_error = session.put(MALFORMED, "errors")
-    frames.append(session.put(commands[3], "frames"))
+    version_error = session.put(version1, session.errors)
+    malformed_error = session.put(MALFORMED, session.errors)
+    frames.append(session.put(commands[3], session.frames))
     history, _ = session.ask(HISTORY_SELECTOR)
     big = pack({"protocol": "x" * BIG_STRING, "kind": "command"})
-    big_error = session.put(big, "errors")
+    big_error = session.put(big, session.errors)
     session.quiet()
     return dict(alive_key=alive.split()[-1], info_key=info_key, info=info,
                 reset_request=reset_request(), reset_key=reset_key, frames=frames,
@@ -210,8 +214,8 @@ def _timeout_frame(session: Session) -> bytes:
     uavs = doc_client.unpack(session.ask("info")[0], "info")["agents"]
     session.ask("reset", reset_request())
     take(session.frames, "frame")
-    session.put(steady_command(0, uavs), "frames")
-    frame2 = session.put(steady_command(1, uavs[:1]), "frames")
+    session.put(steady_command(0, uavs), session.frames)
+    frame2 = session.put(steady_command(1, uavs[:1]), session.frames)
     session.quiet()
     return frame2
 

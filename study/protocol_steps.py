@@ -68,8 +68,8 @@ def note(entry: Entry, remarks: dict[str, str] | None = None) -> str:
         text += json.dumps(entry.value)
     elif isinstance(entry.value, float):
         text += f"{entry.value!r} (float{32 if entry.value_bytes[0] == 0xCA else 64})"
-    elif isinstance(entry.value, dict | list):
-        text += f"{type(entry.value).__name__} of {len(entry.value)}"
+    elif isinstance(entry.value, dict):
+        text += f"map of {len(entry.value)}"
     else:
         text += literal(entry.value)
     extra = (remarks or {}).get(entry.key)
@@ -114,7 +114,7 @@ def decoded(cap: Capture) -> tuple[dict[str, Any], list[dict[str, Any]]]:
 
 # -- the steps ------------------------------------------------------------------------------
 
-def intro(cap: Capture, info: dict[str, Any]) -> str:
+def intro(info: dict[str, Any]) -> str:
     """What the section is and how it was made."""
     k, n, r, t = (info["n_worlds"], len(info["agents"]), info["n_radars"], info["n_targets"])
     return (
@@ -299,6 +299,6 @@ def tick_entry(command: bytes) -> bytes:
 def step_connect_to_frame1(cap: Capture) -> list[str]:
     """The intro and steps 1 to 5, paragraph by paragraph."""
     info, frames = decoded(cap)
-    return [intro(cap, info), *step_connect(cap), *step_info(cap, info),
+    return [intro(info), *step_connect(cap), *step_info(cap, info),
             *step_reset(cap, info, frames[0]), *step_command(cap, info),
             *step_frame1(frames, info, cap)]
