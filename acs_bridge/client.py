@@ -145,6 +145,7 @@ class Client:
         self._check = FrameChecker(self.sim, self.rejected, lambda: self._runs.info)
         self.latest: Frame | None = None
         self._history_sn = 0
+        self._command_sn = 0
         self._filler = (GapFiller(self.run, self._fetch_history, from_start=join == "start")
                         if self.observer else None)
         self._feed: Feed = (FrameFeed(inbox, self._check, self._latest_once)
@@ -293,7 +294,9 @@ class Client:
         if self._commands is None:
             raise RuntimeError(f"client {self.agent!r} was opened listen-only "
                                "(commands=False): it cannot send commands")
-        self._commands.put(command.to_bytes(self.sim))
+        self._command_sn += 1
+        self._commands.put(command.to_bytes(self.sim),
+                           source_info=zenoh.SourceInfo(self._commands.id, self._command_sn))
 
     def step(self, velocity: np.ndarray, direction: np.ndarray,
              uavs: Sequence[str] | None = None) -> Frame:
@@ -353,16 +356,24 @@ class Client:
         oldest first; junk is counted in :attr:`rejected` and skipped."""
         return drain_errors(self._errors, self.sim, self.rejected)
 
+    def sent_by_us(self, error: dict) -> bool:
+        """Whether a refusal on our key is of a command this client sent: its ``sender`` is
+        our session (a server that names no sender: assumed ours). Another process publishing
+        on our key gets refusals with its own sender, or none."""
+        if "sender" not in error:
+            return True
+        return error["sender"] == str(self.session.zid())
+
     def _raise_own_errors(self, sent_tick: int) -> None:
         """Raise the refusal of our command for ``sent_tick``; refusals of commands for other
-        ticks (sent before a restart) are stale and skipped."""
+        ticks (sent before a restart) or sent by another process on our key are skipped."""
         for error in self.errors():
             if error["code"] == "engine_failed":   # the server exits: wait_frame sees it go
                 log.error("%s: the server's engine failed: %s", self.sim, error["reason"])
             if error["code"] in NOTICE_CODES:
                 continue
-            if error.get("agent") != self.agent or error.get("command_tick") not in (
-                    None, sent_tick):
+            if error.get("agent") != self.agent or not self.sent_by_us(error) or \
+                    error.get("command_tick") not in (None, sent_tick):
                 continue
             if error["code"] in RESTART_CODES and self._run_changed():
                 return   # a new server refused a tick of the old run: wait_frame says so

@@ -45,6 +45,7 @@ from acs_bridge.events import EventKind
 from acs_bridge.history import HistoryConfig, HistoryRing, history_message, parse_range
 from acs_bridge.history_service import HistoryService
 from acs_bridge.idle import IdleWatch
+from acs_bridge.ingress import IngressGate
 from acs_bridge.limits import limits_for
 from acs_bridge.messages import (
     Frame,
@@ -138,6 +139,8 @@ class Host:
         self.owners = OwnerBook(config.lease_s, config.shared_control)
         self.assignment = check_assignment(config.assignment, engine.info.agents)
         self.rejections = Rejections(log, "message from a client")
+        self.ingress = IngressGate()
+        """The per-sender bound of commands waiting for the loop (:mod:`acs_bridge.ingress`)."""
         self.refused = 0
         self.timeouts = 0
         self.metrics = server_metrics(engine.info.n_worlds, engine.info.n_agents)
@@ -266,7 +269,9 @@ class Host:
     def _handle(self, kind: str, item: Any) -> None:
         self._idle.seen()
         if kind == "command":
+            self.ingress.done(item[0].rsplit("/", 1)[-1])
             self._on_command(*item)
+            self._report_shed()
             return
         if kind == "claim":
             self._on_claim(*item)
@@ -309,9 +314,14 @@ class Host:
     def _on_command_sample(self, sample: zenoh.Sample) -> None:
         """Zenoh callback: queue a command's key and bytes (only the size of one over the
         cap, so a huge payload is neither copied nor decoded)."""
+        key = str(sample.key_expr)
+        if not self.ingress.admit(key.rsplit("/", 1)[-1]):
+            return                       # its sender has enough waiting: shed, not copied
         size = len(sample.payload)
         payload = sample.payload.to_bytes() if size <= self.limits.max_command_bytes else size
-        self._queue.put(("command", (str(sample.key_expr), payload)))
+        source = sample.source_info
+        sender = None if source is None else str(source.source_id.zid)
+        self._queue.put(("command", (key, payload, sender)))
 
     def _on_claim_sample(self, sample: zenoh.Sample) -> None:
         """Zenoh callback: queue an agent claim token's coming or going."""
@@ -355,7 +365,7 @@ class Host:
         self._publish(frame)
         query.reply(keys.reset(self.config.sim), self._latest_bytes)
 
-    def _on_command(self, key: str, payload: bytes | int) -> None:
+    def _on_command(self, key: str, payload: bytes | int, sender: str | None) -> None:
         agent = key.rsplit("/", 1)[-1]
         tick = self.stepper.tick
         command = None
@@ -375,23 +385,32 @@ class Host:
         except ProtocolError as exc:
             if exc.code == "stale_tick" and (   # a second agent in lockstep is always late:
                     conflict := self.owners.check(agent, command.uavs, time.monotonic())):
-                self._refuse_owner(agent, conflict.owner, conflict.uavs, tick, command.tick)
+                self._refuse_owner(agent, conflict.owner, conflict.uavs, tick, command.tick,
+                                   sender)
                 return                           # its staleness must not hide the conflict
             self._refuse(exc, agent=agent, tick=tick,
-                         command_tick=None if command is None else command.tick)
+                         command_tick=None if command is None else command.tick, sender=sender)
             return
         now = time.monotonic()
         conflict = self.owners.check(agent, command.uavs, now)
         if conflict is not None:
-            self._refuse_owner(agent, conflict.owner, conflict.uavs, tick, command.tick)
+            self._refuse_owner(agent, conflict.owner, conflict.uavs, tick, command.tick, sender)
             return
         self.owners.claim(agent, command.uavs, now)
         self.stepper.book.stage(command, unit)
         self.metrics.add("acs_server_commands_accepted_total")
         self._commanded = True
 
+    def _report_shed(self) -> None:
+        """Log (at most once a second) and count the commands the ingress bound shed."""
+        for sender, count in self.ingress.shed_report().items():
+            self.metrics.add("acs_server_commands_shed_total", count)
+            log.warning("shed %d commands from %r: %d of its commands were waiting already "
+                        "(a sender that floods its key is held to that many)", count, sender,
+                        self.ingress.per_sender)
+
     def _refuse_owner(self, agent: str, owner: str, uavs: tuple[str, ...], tick: int,
-                      command_tick: int) -> None:
+                      command_tick: int, sender: str | None) -> None:
         """Refuse a command for UAVs ``owner`` holds: an error to ``agent`` and an
         ``owner_conflict`` event (not a ``refused_command`` one) in the next frame."""
         self.refused += 1
@@ -401,18 +420,18 @@ class Host:
                   "--shared-control)")
         self.rejections.reject("owner_conflict", f"{agent}: {reason}")
         self._errors.put(error_message(self.config.sim, "owner_conflict", reason, agent, tick,
-                                       command_tick))
+                                       command_tick, sender))
         self.stepper.report(events.owner_conflict(agent, owner, uavs, tick))
 
     def _refuse(self, exc: ProtocolError, agent: str | None, tick: int | None,
                 kind: EventKind = EventKind.REFUSED_COMMAND,
-                command_tick: int | None = None) -> None:
+                command_tick: int | None = None, sender: str | None = None) -> None:
         """Report a refused message on the error key and in the next frame's events."""
         self.refused += 1
         self.metrics.add("acs_server_refused_total", code=exc.code)
         self.rejections.reject(exc.code, f"from {agent or '?'}: {exc.reason}")
         self._errors.put(error_message(self.config.sim, exc.code, exc.reason, agent, tick,
-                                       command_tick))
+                                       command_tick, sender))
         self.stepper.report_refusal(exc, agent, tick, kind)
 
     def close(self) -> None:

@@ -266,11 +266,13 @@ def command_from_bytes(payload: bytes, n_worlds: int, sim: str | None = None) ->
 
 
 def error_message(sim: str, code: str, reason: str, agent: str | None,
-                  tick: int | None, command_tick: int | None = None) -> bytes:
-    """Encode an ``error`` message: ``tick`` is the server's, ``command_tick`` the message's."""
+                  tick: int | None, command_tick: int | None = None,
+                  sender: str | None = None) -> bytes:
+    """Encode an ``error`` message: ``tick`` is the server's, ``command_tick`` the message's,
+    ``sender`` the Zenoh id of the session the refused command said it came from."""
     return encode("error", {"sim": sim, "code": code, "reason": clip_reason(reason),
-                            "agent": agent,
-                            "tick": tick, "command_tick": command_tick})
+                            "agent": agent, "tick": tick, "command_tick": command_tick,
+                            "sender": sender})
 
 
 def error_from_bytes(payload: bytes) -> dict[str, Any]:
@@ -280,7 +282,7 @@ def error_from_bytes(payload: bytes) -> dict[str, Any]:
     field(m, "code", str)
     field(m, "reason", str)
     for name, types in (("agent", (str, type(None))), ("tick", (int, type(None))),
-                        ("command_tick", (int, type(None)))):
+                        ("command_tick", (int, type(None))), ("sender", (str, type(None)))):
         value = m.get(name)
         if not isinstance(value, types) or isinstance(value, bool):
             raise ProtocolError("malformed", f"error field {name!r} has the wrong type")

@@ -15,6 +15,8 @@ def server_metrics(worlds: int, uavs: int) -> Metrics:
             ("acs_server_frames_published_total", "counter", "Frames published."),
             ("acs_server_frame_bytes_total", "counter", "Bytes of the frames published."),
             ("acs_server_commands_accepted_total", "counter", "Commands staged."),
+            ("acs_server_commands_shed_total", "counter",
+             "Commands dropped before queueing: their sender had too many waiting."),
             ("acs_server_refused_total", "counter", "Messages refused, by error code."),
             ("acs_server_command_timeouts_total", "counter",
              "Lockstep ticks stepped on held commands after the command timeout."),

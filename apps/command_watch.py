@@ -13,12 +13,17 @@ one agent and keeps count:
 - :func:`check_finite` refuses to send a non-finite action at all: a policy that outputs NaN
   is a failure of the policy (:class:`NonFiniteActionError`), not a stream of refusals.
 
-A command counts as accepted once a newer frame has arrived without a refusal of it.
+A command counts as accepted once a newer frame has arrived without a refusal of it. Only
+refusals of commands this agent sent count: the client names its session in each command's
+source info and the server echoes it as the refusal's ``sender``; a refusal with another
+sender (or none) came from another process publishing on this agent's key (junk, a 10 MB
+payload, stale commands); it is logged (at most once a second), never counted.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 
 import numpy as np
 
@@ -74,12 +79,29 @@ class CommandWatch:
         """Commands refused in a row."""
         self.last_refusal = ""
         """``code: reason`` of the latest refusal."""
+        self.foreign = 0
+        """Refusals on this agent's key of commands it did not send."""
         self._sent: tuple[int, np.ndarray, np.ndarray] | None = None
         self._refused_tick: int | None = None
+        self._foreign_logged = 0.0
 
     def sent(self, tick: int, velocity: np.ndarray, direction: np.ndarray) -> None:
         """Note the command just sent for ``tick`` (after :meth:`new_frame` judged the last)."""
         self._sent = (tick, velocity, direction)
+
+    def _ours(self, error: dict) -> bool:
+        """Whether ``error`` refuses a command this agent sent (:meth:`Client.sent_by_us`);
+        logs (once a second) and counts the others on its key."""
+        if self.client.sent_by_us(error):
+            return True
+        self.foreign += 1
+        now = time.monotonic()
+        if now - self._foreign_logged >= 1.0:
+            self._foreign_logged = now
+            log.warning("another process publishes on this agent's key: the server refused "
+                        "%d commands it did not send (last: %s: %s); not counted against it",
+                        self.foreign, error["code"], error["reason"])
+        return False
 
     def new_frame(self) -> None:
         """A newer frame arrived: the last command sent counts as accepted unless refused."""
@@ -94,6 +116,8 @@ class CommandWatch:
         ``resend``); raise :class:`CommandsRefusedError` after too many in a row."""
         for error in self.client.errors():
             if error.get("agent") != self.client.agent or error["code"] in NOTICE_CODES:
+                continue
+            if not self._ours(error):
                 continue
             self.refused += 1
             self.streak += 1

@@ -73,7 +73,8 @@ def wrong_kind(message: Message, rng: np.random.Generator) -> bytes:
     return pack(m)
 
 
-OPTIONAL = ("protocol", "kind", "applied", "pace_ticks", "agent", "tick", "command_tick")
+OPTIONAL = ("protocol", "kind", "applied", "pace_ticks", "agent", "tick", "command_tick",
+            "sender")
 """Fields whose absence leaves a valid message (or is tested elsewhere)."""
 
 

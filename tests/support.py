@@ -5,7 +5,9 @@ Fixtures live in ``conftest.py``; this module holds the plain functions and clas
 
 from __future__ import annotations
 
+import socket
 import sys
+import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -88,3 +90,23 @@ def viz_args(sim: str, endpoint: str, save: Path, *extra: str) -> list[str]:
     """Command line of ``acs-viz`` (as a module, so no console script on PATH is needed)."""
     return ["-m", "apps.viz", "--sim", sim, "--connect", endpoint, "--out", str(save),
             "--nice", "0", *extra]
+
+
+def free_port() -> int:
+    """A free loopback TCP port (for an HTTP endpoint)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def scrape(port: int) -> dict[str, float]:
+    """Every sample of the Prometheus endpoint on ``port``, ``name{labels}`` -> value."""
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/metrics", timeout=10) as reply:
+        assert reply.headers["Content-Type"].startswith("text/plain; version=0.0.4")
+        text = reply.read().decode()
+    samples = {}
+    for line in text.splitlines():
+        if line and not line.startswith("#"):
+            name, value = line.rsplit(" ", 1)
+            samples[name] = float(value)
+    return samples

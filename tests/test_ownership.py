@@ -101,15 +101,23 @@ def test_replies_are_bounded_whatever_is_sent(start_server, endpoint: str) -> No
         publisher = client._commands
         lacking = encode("command", {"sim": SIM, "agent": "flood", "tick": 0,
                                      "uavs": ["u" * 2000]})  # under the cap, no arrays
-        publisher.put(b"x" * 10_000_000)
-        for _ in range(200):
-            publisher.put(lacking)
-        publisher.put(Command("flood", 0, ("uav_0",), np.full((1, 1), 99.0),
-                              np.ones((1, 1, 3))).to_bytes(SIM))
         errors: list[dict] = []
         deadline = time.monotonic() + DEADLINE_S
-        while len(errors) < 202 and time.monotonic() < deadline:
-            errors += [e for e in client.errors() if e["agent"] == "flood"]
+
+        def settle(count: int) -> None:
+            """Wait for ``count`` refusals in all (sent in batches under the server's bound
+            of 32 waiting commands per sender, so none is shed)."""
+            while len(errors) < count and time.monotonic() < deadline:
+                errors.extend(e for e in client.errors() if e["agent"] == "flood")
+
+        publisher.put(b"x" * 10_000_000)
+        for batch in range(10):
+            for _ in range(20):
+                publisher.put(lacking)
+            settle(1 + 20 * (batch + 1))
+        publisher.put(Command("flood", 0, ("uav_0",), np.full((1, 1), 99.0),
+                              np.ones((1, 1, 3))).to_bytes(SIM))
+        settle(202)
         assert errors[0]["code"] == "too_large"
         assert all(len(e["reason"]) <= MAX_REASON_CHARS for e in errors)
         assert {e["code"] for e in errors} == {"too_large", "malformed", "bad_value"}

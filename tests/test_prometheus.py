@@ -6,34 +6,15 @@ import re
 import socket
 import subprocess
 import sys
-import urllib.request
 
 import numpy as np
 import pytest
+from support import free_port, scrape
 
 from acs_bridge.client import Client, GatewayError
 from acs_bridge.metrics import Metrics, parse_address
 
 SIM = "prom"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def scrape(port: int) -> dict[str, float]:
-    """Every sample of the endpoint, ``name{labels}`` -> value."""
-    with urllib.request.urlopen(f"http://127.0.0.1:{port}/metrics", timeout=10) as reply:
-        assert reply.headers["Content-Type"].startswith("text/plain; version=0.0.4")
-        text = reply.read().decode()
-    samples = {}
-    for line in text.splitlines():
-        if line and not line.startswith("#"):
-            name, value = line.rsplit(" ", 1)
-            samples[name] = float(value)
-    return samples
 
 
 def test_the_exposition_format() -> None:
@@ -103,6 +84,6 @@ def test_every_metric_is_in_the_deployment_doc() -> None:
     doc = (Path(__file__).parents[1] / "docs" / "deploy.md").read_text()
     names = [line.split()[2] for line in server_metrics(1, 3).exposition().splitlines()
              if line.startswith("# TYPE")] + [name for name, *_ in TRAINER_SERIES]
-    assert len(names) == 14 + 8
+    assert len(names) == 15 + 8
     for name in names:
         assert f"`{name}`" in doc, name
