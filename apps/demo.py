@@ -31,7 +31,7 @@ from apps.flight_flags import add_flight_arguments, flight_argv
 from launch.atomic import write_json_atomic
 from launch.cli import add_out, command_parser, non_negative_int, positive_int
 from launch.output import say
-from launch.output_claim import OutputInUseError, claim_outputs
+from launch.output_claim import run_claiming
 from launch.stack import AGENT, EVALUATOR, VISUALISER, ServerSpec, Stack
 from launch.watch import failed_exits
 
@@ -128,13 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or (RUNS if choice.shipped else RUNS / f"demo-{choice.name}")
     out.mkdir(parents=True, exist_ok=True)
     report, recording = out / "demo-eval.json", out / "demo.rrd"
-    try:
-        claims = claim_outputs(report, recording if args.record else None)
-    except OutputInUseError as exc:
-        print(f"acs-demo: error: {exc}", file=sys.stderr)
-        return 2
-    with claims:
-        return fly(args, choice, policy, report, recording)
+    return run_claiming("acs-demo", [report, recording if args.record else None],
+                        lambda: fly(args, choice, policy, report, recording))
 
 
 def fly(args: argparse.Namespace, choice: Choice, policy: list[str], report: Path,

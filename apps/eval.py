@@ -52,7 +52,7 @@ from launch.cli import (
     positive_int,
 )
 from launch.output import say
-from launch.output_claim import OutputInUseError, claim_outputs
+from launch.output_claim import run_claiming
 from launch.stack import AGENT, EVALUATOR, ServerSpec, Stack
 from launch.watch import ChildFailedError
 
@@ -154,13 +154,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     label = args.label or plan.name
     report = args.out or REPORTS / f"eval-{plan.name}.json"
-    try:
-        claims = claim_outputs(report)
-    except OutputInUseError as exc:
-        print(f"acs-eval: error: {exc}", file=sys.stderr)
-        return 2
-    with claims:
-        return evaluate(args, plan, label, report)
+    return run_claiming("acs-eval", [report],
+                        lambda: evaluate(args, plan, label, report))
 
 
 def evaluate(args: argparse.Namespace, plan: Plan, label: str, report: Path) -> int:

@@ -68,7 +68,7 @@ from launch.connect import connect
 from launch.heap import HeapRelease
 from launch.logs import setup_logging
 from launch.output import say
-from launch.output_claim import OutputInUseError, claim_outputs
+from launch.output_claim import run_claiming
 from launch.stack import EVALUATOR, READY_LINES
 
 log = logging.getLogger("acs.evaluator")
@@ -205,13 +205,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"acs-evaluator: error: {flag} {path}: {problem}", file=sys.stderr)
             return 2
     setup_logging(args)
-    try:
-        claims = claim_outputs(args.out, args.episodes_jsonl)
-    except OutputInUseError as exc:
-        print(f"acs-evaluator: error: {exc}", file=sys.stderr)
-        return 2
-    with claims:
-        return evaluate_and_report(args)
+    return run_claiming("acs-evaluator", [args.out, args.episodes_jsonl],
+                        lambda: evaluate_and_report(args))
 
 
 def evaluate_and_report(args: argparse.Namespace) -> int:

@@ -63,7 +63,7 @@ from launch.cli import (
     positive_int,
 )
 from launch.output import say
-from launch.output_claim import OutputInUseError, claim_outputs
+from launch.output_claim import run_claiming
 from launch.stack import AGENT, TRAINER, ServerSpec, Stack
 from launch.watch import ChildExit, first_exit
 
@@ -294,13 +294,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"acs-train: error: {exc}", file=sys.stderr)
         return 2
     out = args.out
-    try:
-        claims = claim_outputs(out)
-    except OutputInUseError as exc:
-        print(f"acs-train: error: {exc}", file=sys.stderr)
-        return 2
-    with claims:
-        return train(args, out, settings, sys.argv[1:] if argv is None else argv)
+    raw = sys.argv[1:] if argv is None else argv
+    return run_claiming("acs-train", [out], lambda: train(args, out, settings, raw))
 
 
 def train(args: argparse.Namespace, out: Path, settings: RunSettings, raw: list[str]) -> int:

@@ -72,7 +72,7 @@ from launch.cli import (
 )
 from launch.logs import setup_logging
 from launch.output import say
-from launch.output_claim import OutputInUseError, claim_outputs
+from launch.output_claim import run_claiming
 from launch.stack import READY_LINES, VISUALISER
 
 log = logging.getLogger("acs.viz")
@@ -282,13 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.nice > 0:
         os.nice(args.nice)  # before any thread starts, so Zenoh's and Rerun's inherit it
     stop = stop_on_signals()
-    try:
-        claims = claim_outputs(args.out)
-    except OutputInUseError as exc:
-        print(f"acs-viz: error: {exc}", file=sys.stderr)
-        return 2
-    with claims:
-        return run(args, stop)
+    return run_claiming("acs-viz", [args.out], lambda: run(args, stop))
 
 
 EXIT_CODES = {0: "recorded until --episodes, a signal or an idle server; the file is complete",

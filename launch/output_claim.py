@@ -15,6 +15,8 @@ import contextlib
 import fcntl
 import os
 import socket
+import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import TracebackType
 
@@ -113,3 +115,16 @@ def claim_outputs(*outputs: Path | str | None) -> contextlib.ExitStack:
         stack.close()
         raise
     return stack
+
+
+def run_claiming(command: str, outputs: Sequence[Path | str | None],
+                 body: Callable[[], int]) -> int:
+    """``body()`` with every output claimed (:func:`claim_outputs`), its exit status; 2, with
+    ``command: error: ...`` on stderr, when another live run holds one of them."""
+    try:
+        claims = claim_outputs(*outputs)
+    except OutputInUseError as exc:
+        print(f"{command}: error: {exc}", file=sys.stderr)
+        return 2
+    with claims:
+        return body()
