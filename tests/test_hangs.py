@@ -75,25 +75,30 @@ def test_no_server_for_the_sim_is_an_error_and_an_exit(start_server, endpoint: s
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "passes alone and in small groups, but failed in two full clean-clone suite runs: the "
-    "agent was still running 30 s after SIGINT; the cause is not found yet"))
-def test_ctrl_c_while_the_agent_waits_for_info_ends_it(start_server, endpoint: str) -> None:
+    "failed in two full clean-clone suite runs (the agent still running 30 s after SIGINT) "
+    "and passes alone; its stderr, then a pipe read only at the end, now goes to a file"))
+def test_ctrl_c_while_the_agent_waits_for_info_ends_it(start_server, endpoint: str,
+                                                       tmp_path) -> None:
     start_server(endpoint)
     asked = threading.Event()
-    with open_client(endpoint) as session:
+    log = tmp_path / "agent.err"
+    with open_client(endpoint) as session, log.open("w") as err_file:
         # a queryable that hears the agent's info query and never answers it: the agent is
-        # then inside its connect, where a Ctrl-C used to leave Zenoh's threads running
+        # then inside its connect, where a Ctrl-C used to leave Zenoh's threads running.
+        # Its stderr goes to a file: a pipe nobody reads until the end fills up if the agent
+        # logs much (Zenoh does, when the suite's other sessions are around), and a writer
+        # blocked on a full pipe never exits.
         queryable = session.declare_queryable(keys.info("silent"), lambda _q: asked.set())
         agent = start(module("apps.agent", "--sim", "silent", "--connect", endpoint,
                              "--connect-timeout", "60"),
-                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                      stdout=subprocess.DEVNULL, stderr=err_file, text=True)
         try:
             assert asked.wait(EXIT_DEADLINE_S), "the agent never asked for info"
             agent.send_signal(signal.SIGINT)
             code = agent.wait(timeout=EXIT_DEADLINE_S)
-            err = agent.stderr.read()
         finally:
             stop(agent)
             queryable.undeclare()
-    assert code == 130, err
+    err = log.read_text()
+    assert code == 130, err[-4000:]
     assert "acs-agent: interrupted" in err and "Traceback" not in err, err
