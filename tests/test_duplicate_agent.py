@@ -11,7 +11,7 @@ import zenoh
 from support import DEADLINE_S, Proc
 
 from acs_bridge import keys
-from acs_bridge.agent_claim import ClaimBook, DuplicateAgentError, claim_agent
+from acs_bridge.agent_claim import ClaimBook, DuplicateAgentError, claim_agent, session_id
 from acs_bridge.client import Client
 from acs_bridge.events import EventKind
 from acs_bridge.schema import decode
@@ -81,13 +81,17 @@ def test_claim_agent_refuses_an_id_held_by_another_session(start_server,
     start_server(endpoint, sim=SIM)
     with Client(sim=SIM, connect=endpoint, agent="a") as one, \
             Client(sim=SIM, connect=endpoint, agent="b") as two:
-        held = claim_agent(one.session, SIM, "alpha")
-        gone = threading.Event()
+        seen, gone = threading.Event(), threading.Event()
+        held_key = keys.agent_claim(SIM, "alpha", session_id(one.session))
         watch = two.session.liveliness().declare_subscriber(
             keys.agent_claims(SIM, "alpha"),
-            lambda s: gone.set() if s.kind == zenoh.SampleKind.DELETE and str(s.key_expr)
-            == keys.agent_claim(SIM, "alpha", held.session) else None)
+            lambda s: (seen if s.kind == zenoh.SampleKind.PUT else gone).set()
+            if str(s.key_expr) == held_key else None, history=True)
+        held = claim_agent(one.session, SIM, "alpha")
         try:
+            # a token reaches another session through the router a moment later: a claim
+            # made before it arrived could not see it (the server still reports both)
+            assert seen.wait(DEADLINE_S), "the held token never reached the other session"
             with pytest.raises(DuplicateAgentError, match="'alpha'"):
                 claim_agent(two.session, SIM, "alpha")
             claim_agent(two.session, SIM, "bravo").close()     # another id is free

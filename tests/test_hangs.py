@@ -75,8 +75,8 @@ def test_no_server_for_the_sim_is_an_error_and_an_exit(start_server, endpoint: s
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "failed in two full clean-clone suite runs (the agent still running 30 s after SIGINT) "
-    "and passes alone; its stderr, then a pipe read only at the end, now goes to a file"))
+    "fails in full clean-clone suite runs (the agent still running 30 s after SIGINT) and "
+    "passes alone; sending its stderr to a file instead of a pipe did not change that"))
 def test_ctrl_c_while_the_agent_waits_for_info_ends_it(start_server, endpoint: str,
                                                        tmp_path) -> None:
     start_server(endpoint)
