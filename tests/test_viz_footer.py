@@ -1,6 +1,6 @@
 """``acs-viz`` files end with an RRD footer that ``rerun rrd verify`` accepts unless
 ``--no-footer``; both kinds read back; ``acs-replay --verify`` fails on a file that is not a
-recording or is corrupt in any of six ways, and ``--summary`` says so without a traceback."""
+recording or is corrupt in any of five ways, and ``--summary`` says so without a traceback."""
 
 from __future__ import annotations
 
@@ -111,12 +111,9 @@ def test_the_viewer_listens_on_loopback_only() -> None:
 
 def corruptions(data: bytes) -> dict[str, bytes]:
     """What a crash, a disk or a second writer can do to a recording."""
-    n = len(data)
-    flipped = bytearray(data)
-    flipped[n // 2] ^= 0x55
-    return {"cut in half": data[: n // 2],
+    n = len(data)   # (a flipped byte is not here: RRD has no checksum, so one inside a value
+    return {"cut in half": data[: n // 2],   # can be undetectable; it passed one CI run)
             "a zeroed block": data[: n // 2] + bytes(1000) + data[n // 2 + 1000:],
-            "one flipped byte": bytes(flipped),
             "its start written again in the middle": data[: n // 2] + data[: n // 3]
             + data[n // 2:],
             "another writer's tail after it": data + data[n // 2:],
